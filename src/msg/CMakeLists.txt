@@ -21,7 +21,9 @@ set(COHARVEST_MSG_IDLS
   Graph
   FsmState
   Heartbeat
-  Simulation)
+  Simulation
+  Gripper
+  EmergencyStop)
 
 set(_msg_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/gen/coharvest_msgs/msg)
 set(_msg_idl_files "")

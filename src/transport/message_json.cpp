@@ -29,7 +29,8 @@ static void to_json(Json& j, const JointCommandMode& v) {
 }
 static void to_json(Json& j, const ArmCommandType& v) {
   j = enumJson(v, {"ARM_COMMAND_TYPE_UNSPECIFIED", "ARM_COMMAND_TYPE_SCAN", "ARM_COMMAND_TYPE_MOVE_ALONG_WAYPOINTS",
-                   "ARM_COMMAND_TYPE_APPROACH_AND_GRASP", "ARM_COMMAND_TYPE_PLACE", "ARM_COMMAND_TYPE_STOP"});
+                   "ARM_COMMAND_TYPE_APPROACH_AND_GRASP", "ARM_COMMAND_TYPE_PLACE", "ARM_COMMAND_TYPE_STOP",
+                   "ARM_COMMAND_TYPE_VERIFY_EMPTY", "ARM_COMMAND_TYPE_RETREAT"});
 }
 static void to_json(Json& j, const ArmState& v) {
   j = enumJson(v, {"ARM_STATE_UNSPECIFIED", "ARM_STATE_IDLE", "ARM_STATE_EXECUTING", "ARM_STATE_FAULT"});
@@ -41,6 +42,10 @@ static void to_json(Json& j, const CommandResult& v) {
 static void to_json(Json& j, const GraphNodeType& v) {
   j = enumJson(v, {"GRAPH_NODE_TYPE_UNSPECIFIED", "GRAPH_NODE_TYPE_RED_APPLE", "GRAPH_NODE_TYPE_BLUE_APPLE",
                    "GRAPH_NODE_TYPE_GREEN_WAYPOINT"});
+}
+static void to_json(Json& j, const AppleTruthState& v) {
+  j = enumJson(v, {"APPLE_TRUTH_STATE_HANGING", "APPLE_TRUTH_STATE_GRASPED", "APPLE_TRUTH_STATE_PICKED",
+                   "APPLE_TRUTH_STATE_DROPPED"});
 }
 static void to_json(Json& j, const GraphEdgeType& v) {
   j = enumJson(v, {"GRAPH_EDGE_TYPE_UNSPECIFIED", "GRAPH_EDGE_TYPE_CONNECTIVITY", "GRAPH_EDGE_TYPE_VISIBILITY"});
@@ -123,6 +128,9 @@ static void to_json(Json& j, const GroundTruthApple& v) {
   COHARVEST_FIELD(position);
   COHARVEST_FIELD(diameter);
   COHARVEST_FIELD(picked);
+  COHARVEST_FIELD(state);
+  COHARVEST_FIELD(reachable_by_grasp_arm);
+  COHARVEST_FIELD(in_bin);
 }
 
 }  // namespace coharvest_msgs::msg
@@ -181,6 +189,8 @@ Json toJson(const m::AppleObservations& v) {
   COHARVEST_FIELD(observing_arm);
   COHARVEST_FIELD(camera_pose);
   COHARVEST_FIELD(apples);
+  COHARVEST_FIELD(at_viewpoint);
+  COHARVEST_FIELD(viewpoint_position);
   return j;
 }
 
@@ -233,6 +243,10 @@ Json toJson(const m::ArmStatus& v) {
   COHARVEST_FIELD(active_command_id);
   COHARVEST_FIELD(result);
   COHARVEST_FIELD(error_text);
+  COHARVEST_FIELD(target_absent);
+  COHARVEST_FIELD(has_reached_location);
+  COHARVEST_FIELD(reached_location);
+  COHARVEST_FIELD(holding_apple);
   return j;
 }
 
@@ -313,6 +327,34 @@ Json toJson(const m::SimGroundTruth& v) {
   COHARVEST_FIELD(grasp_base_pose);
   COHARVEST_FIELD(search_joint_positions);
   COHARVEST_FIELD(grasp_joint_positions);
+  COHARVEST_FIELD(search_collisions);
+  COHARVEST_FIELD(grasp_collisions);
+  return j;
+}
+
+Json toJson(const m::GripperCommand& v) {
+  Json j;
+  COHARVEST_FIELD(stamp);
+  COHARVEST_FIELD(arm);
+  COHARVEST_FIELD(vacuum_on);
+  return j;
+}
+
+Json toJson(const m::GripperState& v) {
+  Json j;
+  COHARVEST_FIELD(stamp);
+  COHARVEST_FIELD(arm);
+  COHARVEST_FIELD(vacuum_on);
+  COHARVEST_FIELD(holding);
+  return j;
+}
+
+Json toJson(const m::EmergencyStop& v) {
+  Json j;
+  COHARVEST_FIELD(stamp);
+  COHARVEST_FIELD(engaged);
+  COHARVEST_FIELD(source);
+  COHARVEST_FIELD(reason);
   return j;
 }
 

@@ -60,8 +60,9 @@ class Checker {
   void enumIn(const std::string& field, Enum value, Enum first, Enum last) {
     const auto raw = static_cast<std::uint32_t>(value);
     if (!failed() && (raw < static_cast<std::uint32_t>(first) || raw > static_cast<std::uint32_t>(last))) {
-      fail(field, std::to_string(raw) + " is not a known value (valid: " + std::to_string(static_cast<std::uint32_t>(first)) +
-                      ".." + std::to_string(static_cast<std::uint32_t>(last)) + ")");
+      fail(field, std::to_string(raw) +
+                      " is not a known value (valid: " + std::to_string(static_cast<std::uint32_t>(first)) + ".." +
+                      std::to_string(static_cast<std::uint32_t>(last)) + ")");
     }
   }
 
@@ -108,9 +109,7 @@ class Checker {
     }
   }
 
-  void arm(const std::string& field, m::ArmRole role) {
-    enumIn(field, role, m::ARM_ROLE_SEARCH, m::ARM_ROLE_GRASP);
-  }
+  void arm(const std::string& field, m::ArmRole role) { enumIn(field, role, m::ARM_ROLE_SEARCH, m::ARM_ROLE_GRASP); }
 
   static std::string format(double value) {
     std::ostringstream out;
@@ -162,11 +161,11 @@ ValidationResult validate(const m::RgbdFrame& message) {
   if (!check.failed()) {
     const std::size_t pixels = static_cast<std::size_t>(message.width()) * message.height();
     if (message.bgr8().size() != pixels * 3) {
-      check.fail("bgr8", "has " + std::to_string(message.bgr8().size()) + " bytes; width*height*3 = " +
-                             std::to_string(pixels * 3));
+      check.fail("bgr8", "has " + std::to_string(message.bgr8().size()) +
+                             " bytes; width*height*3 = " + std::to_string(pixels * 3));
     } else if (message.depth_mm().size() != pixels) {
-      check.fail("depth_mm", "has " + std::to_string(message.depth_mm().size()) + " values; width*height = " +
-                                 std::to_string(pixels));
+      check.fail("depth_mm", "has " + std::to_string(message.depth_mm().size()) +
+                                 " values; width*height = " + std::to_string(pixels));
     }
   }
   const m::CameraIntrinsics& k = message.intrinsics();
@@ -209,6 +208,9 @@ ValidationResult validate(const m::AppleObservations& message) {
     check.inRange(f + ".confidence", a.confidence(), 0.0, 1.0, "");
     check.enumIn(f + ".method", a.method(), m::LOCALIZATION_METHOD_DEPTH, m::LOCALIZATION_METHOD_PINHOLE);
   }
+  if (message.at_viewpoint()) {
+    check.point("viewpoint_position", message.viewpoint_position());
+  }
   return std::move(check).result();
 }
 
@@ -248,7 +250,8 @@ ValidationResult validate(const m::JointTrajectory& message) {
     if (!check.failed() && !(p.time_from_start() > previous_time)) {
       check.fail(f + ".time_from_start",
                  Checker::format(p.time_from_start()) + " s does not increase (previous " +
-                     (i == 0 ? std::string("none; the first must be >= 0") : Checker::format(previous_time) + " s") + ")");
+                     (i == 0 ? std::string("none; the first must be >= 0") : Checker::format(previous_time) + " s") +
+                     ")");
     }
     previous_time = p.time_from_start();
   }
@@ -260,7 +263,7 @@ ValidationResult validate(const m::ArmCommand& message) {
   check.time("stamp", message.stamp());
   check.positiveId("command_id", message.command_id());
   check.arm("arm", message.arm());
-  check.enumIn("type", message.type(), m::ARM_COMMAND_TYPE_SCAN, m::ARM_COMMAND_TYPE_STOP);
+  check.enumIn("type", message.type(), m::ARM_COMMAND_TYPE_SCAN, m::ARM_COMMAND_TYPE_RETREAT);
   for (std::size_t i = 0; i < message.waypoints().size(); ++i) {
     check.point(at("waypoints", i), message.waypoints()[i]);
   }
@@ -270,8 +273,9 @@ ValidationResult validate(const m::ArmCommand& message) {
   if (message.type() == m::ARM_COMMAND_TYPE_MOVE_ALONG_WAYPOINTS && message.waypoints().empty()) {
     check.fail("waypoints", "is empty; MOVE_ALONG_WAYPOINTS needs at least one waypoint");
   }
-  if (message.type() == m::ARM_COMMAND_TYPE_APPROACH_AND_GRASP) {
-    check.inRange("target_diameter", message.target_diameter(), 0.0, kMaxAppleDiameter, "m (APPROACH_AND_GRASP)",
+  if (message.type() == m::ARM_COMMAND_TYPE_APPROACH_AND_GRASP || message.type() == m::ARM_COMMAND_TYPE_VERIFY_EMPTY) {
+    check.inRange("target_diameter", message.target_diameter(), 0.0, kMaxAppleDiameter,
+                  message.type() == m::ARM_COMMAND_TYPE_VERIFY_EMPTY ? "m (VERIFY_EMPTY)" : "m (APPROACH_AND_GRASP)",
                   true);
   }
   return std::move(check).result();
@@ -286,6 +290,9 @@ ValidationResult validate(const m::ArmStatus& message) {
   if (!check.failed() && message.error_text().empty() &&
       (message.state() == m::ARM_STATE_FAULT || message.result() == m::COMMAND_RESULT_FAILED)) {
     check.fail("error_text", "is empty; a FAULT state or FAILED result must say why");
+  }
+  if (message.has_reached_location()) {
+    check.point("reached_location", message.reached_location());
   }
   return std::move(check).result();
 }
@@ -404,11 +411,36 @@ ValidationResult validate(const m::SimGroundTruth& message) {
     check.positiveId(f + ".id", a.id());
     check.point(f + ".position", a.position());
     check.inRange(f + ".diameter", a.diameter(), 0.0, kMaxAppleDiameter, "m", true);
+    check.enumIn(f + ".state", a.state(), m::APPLE_TRUTH_STATE_HANGING, m::APPLE_TRUTH_STATE_DROPPED);
   }
   check.pose("search_base_pose", message.search_base_pose());
   check.pose("grasp_base_pose", message.grasp_base_pose());
   check.joints("search_joint_positions", message.search_joint_positions(), false);
   check.joints("grasp_joint_positions", message.grasp_joint_positions(), false);
+  return std::move(check).result();
+}
+
+ValidationResult validate(const m::GripperCommand& message) {
+  Checker check;
+  check.time("stamp", message.stamp());
+  check.arm("arm", message.arm());
+  return std::move(check).result();
+}
+
+ValidationResult validate(const m::GripperState& message) {
+  Checker check;
+  check.time("stamp", message.stamp());
+  check.arm("arm", message.arm());
+  if (!check.failed() && message.holding() && !message.vacuum_on()) {
+    check.fail("holding", "is true with vacuum_on false; a vacuum cup holds nothing without suction");
+  }
+  return std::move(check).result();
+}
+
+ValidationResult validate(const m::EmergencyStop& message) {
+  Checker check;
+  check.time("stamp", message.stamp());
+  check.nonEmpty("source", message.source());
   return std::move(check).result();
 }
 

@@ -6,7 +6,7 @@
 namespace coharvest::transport {
 namespace {
 
-constexpr std::array<TopicSpec, 16> kTopics{{
+constexpr std::array<TopicSpec, 19> kTopics{{
     {"rt/{arm}/camera/rgbd", "RgbdFrame", QosClass::kStream},
     {"rt/{arm}/detections", "Detections", QosClass::kStream},
     {"rt/{arm}/observations", "AppleObservations", QosClass::kReliable},
@@ -23,6 +23,9 @@ constexpr std::array<TopicSpec, 16> kTopics{{
     {"rt/{process}/heartbeat", "Heartbeat", QosClass::kHeartbeat},
     {"rt/sim/clock", "SimClock", QosClass::kStream},
     {"rt/sim/ground_truth", "SimGroundTruth", QosClass::kStream},
+    {"rt/{arm}/gripper_command", "GripperCommand", QosClass::kReliable},
+    {"rt/{arm}/gripper_state", "GripperState", QosClass::kStream},
+    {"rt/estop", "EmergencyStop", QosClass::kReliable},
 }};
 
 bool isProcessName(std::string_view name) {
@@ -122,6 +125,9 @@ std::string heartbeat(std::string_view process) {
 }
 std::string simClock() { return "rt/sim/clock"; }
 std::string simGroundTruth() { return "rt/sim/ground_truth"; }
+std::string gripperCommand(Arm arm) { return armTopic(arm, "/gripper_command"); }
+std::string gripperState(Arm arm) { return armTopic(arm, "/gripper_state"); }
+std::string emergencyStop() { return "rt/estop"; }
 }  // namespace topics
 
 }  // namespace coharvest::transport

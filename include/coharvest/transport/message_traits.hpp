@@ -13,10 +13,14 @@
 #include <coharvest_msgs/msg/ArmStatusPubSubTypes.h>
 #include <coharvest_msgs/msg/Detections.h>
 #include <coharvest_msgs/msg/DetectionsPubSubTypes.h>
+#include <coharvest_msgs/msg/EmergencyStop.h>
+#include <coharvest_msgs/msg/EmergencyStopPubSubTypes.h>
 #include <coharvest_msgs/msg/FsmState.h>
 #include <coharvest_msgs/msg/FsmStatePubSubTypes.h>
 #include <coharvest_msgs/msg/Graph.h>
 #include <coharvest_msgs/msg/GraphPubSubTypes.h>
+#include <coharvest_msgs/msg/Gripper.h>
+#include <coharvest_msgs/msg/GripperPubSubTypes.h>
 #include <coharvest_msgs/msg/Heartbeat.h>
 #include <coharvest_msgs/msg/HeartbeatPubSubTypes.h>
 #include <coharvest_msgs/msg/JointCommand.h>
@@ -65,6 +69,9 @@ COHARVEST_DECLARE_MESSAGE(FsmState);
 COHARVEST_DECLARE_MESSAGE(Heartbeat);
 COHARVEST_DECLARE_MESSAGE(SimClock);
 COHARVEST_DECLARE_MESSAGE(SimGroundTruth);
+COHARVEST_DECLARE_MESSAGE(GripperCommand);
+COHARVEST_DECLARE_MESSAGE(GripperState);
+COHARVEST_DECLARE_MESSAGE(EmergencyStop);
 
 #undef COHARVEST_DECLARE_MESSAGE
 
@@ -89,6 +96,9 @@ void forEachMessageType(Visitor&& visitor) {
   visitor.template operator()<m::Heartbeat>();
   visitor.template operator()<m::SimClock>();
   visitor.template operator()<m::SimGroundTruth>();
+  visitor.template operator()<m::GripperCommand>();
+  visitor.template operator()<m::GripperState>();
+  visitor.template operator()<m::EmergencyStop>();
 }
 
 /// Time since the clock's epoch as a message stamp. Throws std::invalid_argument for a

@@ -44,5 +44,8 @@ inline constexpr double kMaxAppleDiameter = 0.5;
 [[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::Heartbeat& message);
 [[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::SimClock& message);
 [[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::SimGroundTruth& message);
+[[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::GripperCommand& message);
+[[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::GripperState& message);
+[[nodiscard]] ValidationResult validate(const coharvest_msgs::msg::EmergencyStop& message);
 
 }  // namespace coharvest::transport

@@ -59,6 +59,9 @@ namespace topics {
 [[nodiscard]] std::string heartbeat(std::string_view process);
 [[nodiscard]] std::string simClock();                 ///< rt/sim/clock, SimClock
 [[nodiscard]] std::string simGroundTruth();           ///< rt/sim/ground_truth, SimGroundTruth
+[[nodiscard]] std::string gripperCommand(Arm arm);    ///< rt/<arm>/gripper_command, GripperCommand
+[[nodiscard]] std::string gripperState(Arm arm);      ///< rt/<arm>/gripper_state, GripperState
+[[nodiscard]] std::string emergencyStop();            ///< rt/estop, EmergencyStop
 }  // namespace topics
 
 }  // namespace coharvest::transport

@@ -52,7 +52,7 @@ TEST(MessageJsonTest, EveryTypeShowsItsStampFirst) {
     EXPECT_EQ(json["stamp"]["nanosec"], message.stamp().nanosec()) << MessageTraits<Message>::kName;
     ++count;
   });
-  EXPECT_EQ(count, 16);
+  EXPECT_EQ(count, 19);
 }
 
 TEST(MessageJsonTest, NestedSequencesKeepEveryElementAndValue) {

@@ -173,6 +173,8 @@ class SampleFactory {
     s.active_command_id(id());
     s.result(m::COMMAND_RESULT_FAILED);
     s.error_text("apple slipped out of the cup at 0.12 m");
+    s.has_reached_location(true);
+    s.reached_location(point());
     return s;
   }
 
@@ -272,13 +274,42 @@ class SampleFactory {
       a.position(point());
       a.diameter(real(0.06, 0.09));
       a.picked(i == 1);
+      a.state(i == 1 ? m::APPLE_TRUTH_STATE_PICKED : m::APPLE_TRUTH_STATE_HANGING);
+      a.reachable_by_grasp_arm(i != 2);
       g.apples().push_back(a);
     }
     g.search_base_pose(pose());
     g.grasp_base_pose(pose());
     g.search_joint_positions(joints());
     g.grasp_joint_positions(joints());
+    g.grasp_collisions(1);
     return g;
+  }
+
+  m::GripperCommand gripperCommand() {
+    m::GripperCommand c;
+    c.stamp(time());
+    c.arm(m::ARM_ROLE_GRASP);
+    c.vacuum_on(true);
+    return c;
+  }
+
+  m::GripperState gripperState() {
+    m::GripperState g;
+    g.stamp(time());
+    g.arm(m::ARM_ROLE_GRASP);
+    g.vacuum_on(true);
+    g.holding(true);
+    return g;
+  }
+
+  m::EmergencyStop emergencyStop() {
+    m::EmergencyStop e;
+    e.stamp(time());
+    e.engaged(true);
+    e.source("operator");
+    e.reason("person in the row");
+    return e;
   }
 
   /// A valid sample of any top-level message type.
@@ -289,21 +320,81 @@ class SampleFactory {
   std::mt19937 random_;
 };
 
-template <> inline m::RgbdFrame SampleFactory::make<m::RgbdFrame>() { return rgbdFrame(); }
-template <> inline m::Detections SampleFactory::make<m::Detections>() { return detections(); }
-template <> inline m::AppleObservations SampleFactory::make<m::AppleObservations>() { return appleObservations(); }
-template <> inline m::JointState SampleFactory::make<m::JointState>() { return jointState(); }
-template <> inline m::JointCommand SampleFactory::make<m::JointCommand>() { return jointCommand(); }
-template <> inline m::JointTrajectory SampleFactory::make<m::JointTrajectory>() { return jointTrajectory(); }
-template <> inline m::ArmCommand SampleFactory::make<m::ArmCommand>() { return armCommand(); }
-template <> inline m::ArmStatus SampleFactory::make<m::ArmStatus>() { return armStatus(); }
-template <> inline m::PathRequest SampleFactory::make<m::PathRequest>() { return pathRequest(); }
-template <> inline m::PathProposal SampleFactory::make<m::PathProposal>() { return pathProposal(); }
-template <> inline m::GraphDelta SampleFactory::make<m::GraphDelta>() { return graphDelta(); }
-template <> inline m::GraphSnapshot SampleFactory::make<m::GraphSnapshot>() { return graphSnapshot(); }
-template <> inline m::FsmState SampleFactory::make<m::FsmState>() { return fsmState(); }
-template <> inline m::Heartbeat SampleFactory::make<m::Heartbeat>() { return heartbeat(); }
-template <> inline m::SimClock SampleFactory::make<m::SimClock>() { return simClock(); }
-template <> inline m::SimGroundTruth SampleFactory::make<m::SimGroundTruth>() { return simGroundTruth(); }
+template <>
+inline m::RgbdFrame SampleFactory::make<m::RgbdFrame>() {
+  return rgbdFrame();
+}
+template <>
+inline m::Detections SampleFactory::make<m::Detections>() {
+  return detections();
+}
+template <>
+inline m::AppleObservations SampleFactory::make<m::AppleObservations>() {
+  return appleObservations();
+}
+template <>
+inline m::JointState SampleFactory::make<m::JointState>() {
+  return jointState();
+}
+template <>
+inline m::JointCommand SampleFactory::make<m::JointCommand>() {
+  return jointCommand();
+}
+template <>
+inline m::JointTrajectory SampleFactory::make<m::JointTrajectory>() {
+  return jointTrajectory();
+}
+template <>
+inline m::ArmCommand SampleFactory::make<m::ArmCommand>() {
+  return armCommand();
+}
+template <>
+inline m::ArmStatus SampleFactory::make<m::ArmStatus>() {
+  return armStatus();
+}
+template <>
+inline m::PathRequest SampleFactory::make<m::PathRequest>() {
+  return pathRequest();
+}
+template <>
+inline m::PathProposal SampleFactory::make<m::PathProposal>() {
+  return pathProposal();
+}
+template <>
+inline m::GraphDelta SampleFactory::make<m::GraphDelta>() {
+  return graphDelta();
+}
+template <>
+inline m::GraphSnapshot SampleFactory::make<m::GraphSnapshot>() {
+  return graphSnapshot();
+}
+template <>
+inline m::FsmState SampleFactory::make<m::FsmState>() {
+  return fsmState();
+}
+template <>
+inline m::Heartbeat SampleFactory::make<m::Heartbeat>() {
+  return heartbeat();
+}
+template <>
+inline m::SimClock SampleFactory::make<m::SimClock>() {
+  return simClock();
+}
+template <>
+inline m::SimGroundTruth SampleFactory::make<m::SimGroundTruth>() {
+  return simGroundTruth();
+}
+template <>
+inline m::GripperCommand SampleFactory::make<m::GripperCommand>() {
+  return gripperCommand();
+}
+template <>
+inline m::GripperState SampleFactory::make<m::GripperState>() {
+  return gripperState();
+}
+template <>
+inline m::EmergencyStop SampleFactory::make<m::EmergencyStop>() {
+  return emergencyStop();
+}
 
 }  // namespace coharvest::transport::testing

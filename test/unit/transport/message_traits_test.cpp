@@ -28,8 +28,8 @@ TEST(MessageTraitsTest, EveryTypeHasADistinctNameMatchingItsGeneratedClass) {
     names.insert(std::string(Traits::kName));
     ++count;
   });
-  EXPECT_EQ(count, 16);
-  EXPECT_EQ(names.size(), 16U);
+  EXPECT_EQ(count, 19);
+  EXPECT_EQ(names.size(), 19U);
 }
 
 TEST(MessageTraitsTest, TypesHaveNoKeySoEveryWriterIsOneInstance) {

@@ -1,9 +1,9 @@
 #include "coharvest/transport/message_validation.hpp"
 
-#include <gtest/gtest.h>
-
 #include <functional>
 #include <limits>
+
+#include <gtest/gtest.h>
 
 #include "message_samples.hpp"
 
@@ -19,10 +19,10 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 template <class Message>
 class ValidSampleTest : public ::testing::Test {};
 
-using AllMessages =
-    ::testing::Types<m::RgbdFrame, m::Detections, m::AppleObservations, m::JointState, m::JointCommand,
-                     m::JointTrajectory, m::ArmCommand, m::ArmStatus, m::PathRequest, m::PathProposal, m::GraphDelta,
-                     m::GraphSnapshot, m::FsmState, m::Heartbeat, m::SimClock, m::SimGroundTruth>;
+using AllMessages = ::testing::Types<m::RgbdFrame, m::Detections, m::AppleObservations, m::JointState, m::JointCommand,
+                                     m::JointTrajectory, m::ArmCommand, m::ArmStatus, m::PathRequest, m::PathProposal,
+                                     m::GraphDelta, m::GraphSnapshot, m::FsmState, m::Heartbeat, m::SimClock,
+                                     m::SimGroundTruth, m::GripperCommand, m::GripperState, m::EmergencyStop>;
 TYPED_TEST_SUITE(ValidSampleTest, AllMessages);
 
 TYPED_TEST(ValidSampleTest, SampleFromFactoryIsAccepted) {
@@ -50,6 +50,8 @@ TEST(DefaultMessageTest, MessagesWithRequiredFieldsRefuseTheirDefaults) {
   EXPECT_EQ(validate(m::FsmState()).field, "state");
   EXPECT_EQ(validate(m::Heartbeat()).field, "process_name");
   EXPECT_EQ(validate(m::SimGroundTruth()).field, "search_base_pose.orientation");
+  EXPECT_EQ(validate(m::GripperCommand()).field, "arm");
+  EXPECT_EQ(validate(m::EmergencyStop()).field, "source");
 }
 
 // One malformed message and the field and words its refusal must name.
@@ -101,8 +103,8 @@ INSTANTIATE_TEST_SUITE_P(
                       "intrinsics.fx", "is not in (0, 100000] px"},
         MalformedCase{"RgbdFramePrincipalPointOutside", broken<m::RgbdFrame>([](auto& f) { f.intrinsics().cy(49); }),
                       "intrinsics.cy", "is not in [0, 48] px"},
-        MalformedCase{"RgbdFrameNoCameraName", broken<m::RgbdFrame>([](auto& f) { f.camera_name(""); }),
-                      "camera_name", "is empty"},
+        MalformedCase{"RgbdFrameNoCameraName", broken<m::RgbdFrame>([](auto& f) { f.camera_name(""); }), "camera_name",
+                      "is empty"},
         MalformedCase{"RgbdFrameBadNanoseconds", broken<m::RgbdFrame>([](auto& f) { f.stamp().nanosec(1000000000U); }),
                       "stamp.nanosec", "is not in [0, 999999999]"},
         MalformedCase{"DetectionsBoxPastEdge", broken<m::Detections>([](auto& d) { d.detections()[1].x_max(641.0f); }),
@@ -115,12 +117,13 @@ INSTANTIATE_TEST_SUITE_P(
         MalformedCase{"ObservationsUnknownArm",
                       broken<m::AppleObservations>([](auto& o) { o.observing_arm(static_cast<m::ArmRole>(7)); }),
                       "observing_arm", "7 is not a known value (valid: 1..2)"},
-        MalformedCase{"ObservationsUnknownMethod",
-                      broken<m::AppleObservations>(
-                          [](auto& o) { o.apples()[1].method(static_cast<m::LocalizationMethod>(9)); }),
+        MalformedCase{"ObservationsUnknownMethod", broken<m::AppleObservations>([](auto& o) {
+                        o.apples()[1].method(static_cast<m::LocalizationMethod>(9));
+                      }),
                       "apples[1].method", "9 is not a known value"},
-        MalformedCase{"ObservationsZeroDiameter", broken<m::AppleObservations>([](auto& o) { o.apples()[0].diameter(0); }),
-                      "apples[0].diameter", "is not in (0, 0.5] m"},
+        MalformedCase{"ObservationsZeroDiameter",
+                      broken<m::AppleObservations>([](auto& o) { o.apples()[0].diameter(0); }), "apples[0].diameter",
+                      "is not in (0, 0.5] m"},
         MalformedCase{"ObservationsInfinitePosition",
                       broken<m::AppleObservations>([](auto& o) { o.apples()[1].position().z(kInf); }),
                       "apples[1].position.z", "not a finite number"},
@@ -137,15 +140,14 @@ INSTANTIATE_TEST_SUITE_P(
         MalformedCase{"JointTrajectoryTimeGoesBack",
                       broken<m::JointTrajectory>([](auto& traj) { traj.points()[2].time_from_start(0.0); }),
                       "points[2].time_from_start", "does not increase"},
-        MalformedCase{"JointTrajectoryEmpty", broken<m::JointTrajectory>([](auto& traj) { traj.points().clear(); }), "points",
-                      "at least one point"},
+        MalformedCase{"JointTrajectoryEmpty", broken<m::JointTrajectory>([](auto& traj) { traj.points().clear(); }),
+                      "points", "at least one point"},
         MalformedCase{"ArmCommandNoId", broken<m::ArmCommand>([](auto& c) { c.command_id(0); }), "command_id",
                       "ids start at 1"},
         MalformedCase{"ArmCommandUnknownType",
-                      broken<m::ArmCommand>([](auto& c) { c.type(static_cast<m::ArmCommandType>(6)); }), "type",
-                      "6 is not a known value (valid: 1..5)"},
-        MalformedCase{"ArmCommandMoveWithoutWaypoints",
-                      broken<m::ArmCommand>([](auto& c) {
+                      broken<m::ArmCommand>([](auto& c) { c.type(static_cast<m::ArmCommandType>(8)); }), "type",
+                      "8 is not a known value (valid: 1..7)"},
+        MalformedCase{"ArmCommandMoveWithoutWaypoints", broken<m::ArmCommand>([](auto& c) {
                         c.type(m::ARM_COMMAND_TYPE_MOVE_ALONG_WAYPOINTS);
                         c.waypoints().clear();
                       }),
@@ -177,8 +179,9 @@ INSTANTIATE_TEST_SUITE_P(
         MalformedCase{"GraphSnapshotUnknownEdgeType",
                       broken<m::GraphSnapshot>([](auto& s) { s.edges()[0].type(static_cast<m::GraphEdgeType>(3)); }),
                       "edges[0].type", "3 is not a known value"},
-        MalformedCase{"GraphSnapshotNegativeWeight", broken<m::GraphSnapshot>([](auto& s) { s.edges()[0].weight(-0.1); }),
-                      "edges[0].weight", "is negative"},
+        MalformedCase{"GraphSnapshotNegativeWeight",
+                      broken<m::GraphSnapshot>([](auto& s) { s.edges()[0].weight(-0.1); }), "edges[0].weight",
+                      "is negative"},
         MalformedCase{"FsmStateUnnamed", broken<m::FsmState>([](auto& s) { s.state(""); }), "state", "is empty"},
         MalformedCase{"HeartbeatNoProcess", broken<m::Heartbeat>([](auto& h) { h.process_name(""); }), "process_name",
                       "is empty"},
@@ -188,7 +191,30 @@ INSTANTIATE_TEST_SUITE_P(
                       broken<m::SimGroundTruth>([](auto& g) { g.grasp_joint_positions().pop_back(); }),
                       "grasp_joint_positions", "has 5 values"},
         MalformedCase{"SimGroundTruthNegativeTime", broken<m::SimGroundTruth>([](auto& g) { g.stamp().sec(-1); }),
-                      "stamp.sec", "is negative"}),
+                      "stamp.sec", "is negative"},
+        MalformedCase{"SimGroundTruthUnknownAppleState", broken<m::SimGroundTruth>([](auto& g) {
+                        g.apples()[0].state(static_cast<m::AppleTruthState>(9));
+                      }),
+                      "apples[0].state", "9 is not a known value"},
+        MalformedCase{"ArmStatusNaNReachedLocation",
+                      broken<m::ArmStatus>([](auto& s) { s.reached_location().y(kNaN); }), "reached_location.y",
+                      "not a finite number"},
+        MalformedCase{"ObservationsNaNViewpoint", broken<m::AppleObservations>([](auto& o) {
+                        o.at_viewpoint(true);
+                        o.viewpoint_position().x(kNaN);
+                      }),
+                      "viewpoint_position.x", "not a finite number"},
+        MalformedCase{"ArmCommandVerifyWithoutDiameter", broken<m::ArmCommand>([](auto& c) {
+                        c.type(m::ARM_COMMAND_TYPE_VERIFY_EMPTY);
+                        c.target_diameter(0.0);
+                      }),
+                      "target_diameter", "VERIFY_EMPTY"},
+        MalformedCase{"GripperCommandNoArm", broken<m::GripperCommand>([](auto& c) { c.arm(m::ARM_ROLE_UNSPECIFIED); }),
+                      "arm", "0 is not a known value"},
+        MalformedCase{"GripperHoldingWithoutVacuum", broken<m::GripperState>([](auto& g) { g.vacuum_on(false); }),
+                      "holding", "without suction"},
+        MalformedCase{"EmergencyStopAnonymous", broken<m::EmergencyStop>([](auto& e) { e.source(""); }), "source",
+                      "is empty"}),
     [](const ::testing::TestParamInfo<MalformedCase>& param_info) { return param_info.param.name; });
 
 TEST(ValidationResultTest, DescribeJoinsFieldAndProblem) {

@@ -40,6 +40,9 @@ TEST(TopicsTest, EveryBuilderIsFoundWithItsTypeAndQos) {
       {topics::heartbeat("sim"), "Heartbeat", QosClass::kHeartbeat},
       {topics::simClock(), "SimClock", QosClass::kStream},
       {topics::simGroundTruth(), "SimGroundTruth", QosClass::kStream},
+      {topics::gripperCommand(Arm::kGrasp), "GripperCommand", QosClass::kReliable},
+      {topics::gripperState(Arm::kSearch), "GripperState", QosClass::kStream},
+      {topics::emergencyStop(), "EmergencyStop", QosClass::kReliable},
   };
   std::set<std::string_view> types;
   for (const Expected& e : expected) {
