@@ -37,6 +37,12 @@ tree:
   apple_diameter_m: [0.065, 0.090]
   variety_weights: [0.5, 0.3, 0.2]   # red, red_yellow, yellow_green
 
+# The harvest bin (an open box on the ground; released apples above it land in it): beside the
+# Grasp arm, away from the tree, where the Grasp arm reaches 0.25 m above its rim.
+bin:
+  centre: [-0.75, -0.85, 0.15]   # m, world
+  size_m: [0.4, 0.4, 0.3]        # outer extents x, y, z
+
 backdrop:
   enabled: true
   row_spacing_m: 3.5

@@ -32,5 +32,11 @@ leaf_clusters:
   # Between the Grasp arm's camera and B, clear of the Search arm's line of sight to B.
   - {centre: [-0.34, 0.132, 1.512], radius_m: 0.035, leaves: 14}
 
+# The harvest bin (an open box on the ground; released apples above it land in it): beside the
+# Grasp arm, away from the tree, where the Grasp arm reaches 0.25 m above its rim.
+bin:
+  centre: [-0.75, -0.85, 0.15]   # m, world
+  size_m: [0.4, 0.4, 0.3]        # outer extents x, y, z
+
 backdrop:
   enabled: true

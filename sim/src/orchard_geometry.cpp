@@ -133,6 +133,22 @@ void lightScene(RenderScene& render_scene, LightingPreset preset, double sun_azi
                                        (trunk_base + Eigen::Vector3d(0.0, 0.0, 1.5)).cast<float>(), 3.0F, 1024);
 }
 
+std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> binPanels(const BinDescription& bin) {
+  // 2 cm plastic: thick enough that a falling apple (< 5 mm per 1 kHz step) cannot pass through.
+  constexpr double kWall = 0.02;
+  const Eigen::Vector3d c = bin.centre;
+  const Eigen::Vector3d s = bin.size;
+  const double wall_z = c.z() + 0.5 * kWall;
+  const double wall_h = s.z() - kWall;
+  return {
+      {Eigen::Vector3d(c.x(), c.y(), c.z() - 0.5 * s.z() + 0.5 * kWall), Eigen::Vector3d(s.x(), s.y(), kWall)},
+      {Eigen::Vector3d(c.x() - 0.5 * (s.x() - kWall), c.y(), wall_z), Eigen::Vector3d(kWall, s.y(), wall_h)},
+      {Eigen::Vector3d(c.x() + 0.5 * (s.x() - kWall), c.y(), wall_z), Eigen::Vector3d(kWall, s.y(), wall_h)},
+      {Eigen::Vector3d(c.x(), c.y() - 0.5 * (s.y() - kWall), wall_z), Eigen::Vector3d(s.x() - 2 * kWall, kWall, wall_h)},
+      {Eigen::Vector3d(c.x(), c.y() + 0.5 * (s.y() - kWall), wall_z), Eigen::Vector3d(s.x() - 2 * kWall, kWall, wall_h)},
+  };
+}
+
 RenderScene makeStaticScene(const SceneDescription& scene, const Tree& tree) {
   RenderScene out;
   const Eigen::Vector3d trunk = scene.tree.trunk_base;
@@ -164,6 +180,14 @@ RenderScene makeStaticScene(const SceneDescription& scene, const Tree& tree) {
       post.object_id = makeObjectId(ObjectCategory::kArm, 0xFFFFU);
       out.primitives.push_back(post);
     }
+  }
+  for (const auto& [centre, size] : binPanels(scene.bin)) {
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.translation() = centre;
+    RenderPrimitive panel = RenderPrimitive::box(pose, 0.5 * size);
+    panel.material.albedo = Eigen::Vector3f(0.55F, 0.33F, 0.12F);  // an orange harvest bin
+    panel.object_id = makeObjectId(ObjectCategory::kArm, 0xFFFEU);
+    out.primitives.push_back(panel);
   }
   appendBackdrop(out, scene);
   lightScene(out, scene.lighting, scene.sun_azimuth_rad, trunk);

@@ -218,7 +218,7 @@ SceneDescription parseScene(const YAML::Node& root, const std::string& source,
     throw core::InputError(source + ": a scene must be a mapping with at least 'name' and 'arms' (see sim/scenes/)");
   }
   reader.checkKeys(root, "", {"name", "lighting", "sun_azimuth_deg", "stem_break_force_n", "arms", "tree", "apples",
-                              "leaf_clusters", "backdrop"});
+                              "leaf_clusters", "backdrop", "bin"});
   SceneDescription scene;
   scene.source = source;
   scene.name = reader.text(root, "name", "", "unnamed");
@@ -343,6 +343,27 @@ SceneDescription parseScene(const YAML::Node& root, const std::string& source,
       scene.leaf_clusters.push_back(cluster);
     }
   }
+  scene.bin = defaultBin(scene.grasp_arm.world_T_base);
+  if (const YAML::Node node = root["bin"]) {
+    reader.requireMap(node, "bin");
+    reader.checkKeys(node, "bin.", {"centre", "size_m"});
+    scene.bin.centre = reader.vector<3>(node, "centre", "bin.", scene.bin.centre);
+    scene.bin.size = reader.vector<3>(node, "size_m", "bin.", scene.bin.size);
+    for (int i = 0; i < 3; ++i) {
+      if (scene.bin.size[i] < 0.05 || scene.bin.size[i] > 3.0) {
+        throw reader.error(node["size_m"], "field 'bin.size_m' entry " + std::to_string(i) + " is " +
+                                               formatNumber(scene.bin.size[i]) +
+                                               " m; each extent must lie in [0.05, 3] m (e.g. [0.4, 0.4, 0.3])");
+      }
+    }
+    const double floor_z = scene.bin.centre.z() - 0.5 * scene.bin.size.z();
+    if (floor_z < -1e-6) {
+      throw reader.error(node["centre"] ? node["centre"] : node,
+                         "field 'bin.centre' puts the bin's floor at z = " + formatNumber(floor_z) +
+                             " m, below the ground; give centre z >= size_m z / 2 (" +
+                             formatNumber(0.5 * scene.bin.size.z()) + " m to stand on the ground)");
+    }
+  }
   if (const YAML::Node node = root["backdrop"]) {
     reader.requireMap(node, "backdrop");
     reader.checkKeys(node, "backdrop.", {"enabled", "row_spacing_m", "rows_each_side"});
@@ -356,6 +377,15 @@ SceneDescription parseScene(const YAML::Node& root, const std::string& source,
 }
 
 }  // namespace
+
+BinDescription defaultBin(const Eigen::Isometry3d& world_T_grasp_base) {
+  BinDescription bin;
+  const Eigen::Vector3d base = world_T_grasp_base.translation();
+  // 0.15 m back from the tree and 0.49 m along -y from the Grasp arm's base: 0.2 m clear of its
+  // pedestal and about 0.7 m from its shoulder for a cup 0.25 m above the rim.
+  bin.centre = Eigen::Vector3d(base.x() - 0.15, base.y() - 0.49, 0.5 * bin.size.z());
+  return bin;
+}
 
 std::string_view armRoleName(ArmRole role) { return role == ArmRole::kGrasp ? "grasp" : "search"; }
 

@@ -69,7 +69,7 @@ double wrapToPi(double a) {
 
 /// What a geom belongs to, read in the collision callback.
 struct GeomTag {
-  enum class Kind { kArmBody, kArmStatic, kWood, kApple, kGround };
+  enum class Kind { kArmBody, kArmStatic, kWood, kApple, kGround, kBin };
   Kind kind = Kind::kGround;
   int arm = -1;   ///< kArmRoles index
   int link = -1;  ///< RobotModel link index
@@ -114,6 +114,7 @@ struct SimWorld::Impl {
     bool reachable = false;
     Eigen::Vector3d external_force = Eigen::Vector3d::Zero();
     int held_by = -1;
+    bool in_bin = false;
   };
 
   SceneDescription scene;
@@ -136,6 +137,7 @@ struct SimWorld::Impl {
   double step_s = 0.001;
   double carry_s = 0.0;
   std::uint64_t frame_counter = 0;
+  std::uint64_t apple_changes = 0;
   std::set<std::tuple<int, int, std::string>> touching;       ///< (arm, link, other) this step
   std::set<std::tuple<int, int, std::string>> touching_before;
   GroundTruth truth;
@@ -168,6 +170,7 @@ struct SimWorld::Impl {
     for (std::size_t i = 0; i < tree.wood.size(); ++i) {
       addWood(tree.wood[i]);
     }
+    addBin(scene.bin);
     for (int a = 0; a < 2; ++a) {
       buildArm(a);
     }
@@ -214,6 +217,15 @@ struct SimWorld::Impl {
     toOde(r, m);
     dGeomSetRotation(geom, m);
     addGeomTag(geom, GeomTag{GeomTag::Kind::kWood});
+  }
+
+  /// An open-topped box: floor and four walls, static; apples fall in, arms collide with it.
+  void addBin(const BinDescription& bin) {
+    for (const auto& [centre, size] : binPanels(bin)) {
+      dGeomID geom = dCreateBox(space, size.x(), size.y(), size.z());
+      dGeomSetPosition(geom, centre.x(), centre.y(), centre.z());
+      addGeomTag(geom, GeomTag{GeomTag::Kind::kBin});
+    }
   }
 
   void buildArm(int a) {
@@ -514,6 +526,9 @@ struct SimWorld::Impl {
           case Kind::kGround:
             other = "ground";
             break;
+          case Kind::kBin:
+            other = "bin";
+            break;
           default:
             other = std::string(armRoleName(kArmRoles[static_cast<std::size_t>(b->arm)])) + " arm " +
                     model.links()[static_cast<std::size_t>(b->link)].name;
@@ -558,11 +573,19 @@ struct SimWorld::Impl {
           dJointDestroy(apple.stem);
           apple.stem = nullptr;
           apple.state = apple.held_by >= 0 ? AppleState::kPicked : AppleState::kDropped;
+          ++apple_changes;
           if (apple.held_by >= 0) {
             // The load on the seal was the stem's; it is gone with it.
             arms[static_cast<std::size_t>(apple.held_by)].suction_overload = 0;
           }
         }
+      }
+    }
+    for (AppleBody& apple : apples) {
+      const bool in_bin = apple.state == AppleState::kDropped && scene.bin.contains(vec(dBodyGetPosition(apple.body)));
+      if (in_bin != apple.in_bin) {
+        apple.in_bin = in_bin;
+        ++apple_changes;
       }
     }
     for (int a = 0; a < 2; ++a) {
@@ -597,6 +620,7 @@ struct SimWorld::Impl {
     AppleBody& apple = apples[static_cast<std::size_t>(*arm.held_apple)];
     apple.held_by = -1;
     apple.state = apple.stem != nullptr ? AppleState::kHanging : AppleState::kDropped;
+    ++apple_changes;
     arm.held_apple.reset();
   }
 
@@ -642,6 +666,7 @@ struct SimWorld::Impl {
     arm.held_apple = result.apple_id;
     apple.held_by = a;
     apple.state = apple.stem != nullptr ? AppleState::kGrasped : AppleState::kPicked;
+    ++apple_changes;
     result.status = GraspStatus::kGrasped;
     return result;
   }
@@ -659,6 +684,7 @@ struct SimWorld::Impl {
       t.diameter_m = 2.0 * tree.apples[i].radius_m;
       t.state = apples[i].state;
       t.reachable_by_grasp_arm = apples[i].reachable;
+      t.in_bin = apples[i].in_bin;
     }
     return out;
   }
@@ -716,31 +742,46 @@ void SimWorld::setAppleExternalForce(int apple_id, const Eigen::Vector3d& force_
   impl_->apples[static_cast<std::size_t>(apple_id)].external_force = force_n;
 }
 
-RgbdImage SimWorld::render(ArmRole arm) {
+RgbdImage SimWorld::render(ArmRole arm) { return renderCapture(captureFrame(arm)); }
+
+FrameCapture SimWorld::captureFrame(ArmRole arm) {
   Impl& w = *impl_;
   const int a = arm == ArmRole::kGrasp ? 0 : 1;
-  std::vector<RenderPrimitive> moving;
+  FrameCapture capture;
   for (std::size_t i = 0; i < w.apples.size(); ++i) {
     const Apple& apple = w.tree.apples[i];
-    appendApple(moving, apple, vec(dBodyGetPosition(w.apples[i].body)), w.apples[i].stem != nullptr);
+    appendApple(capture.moving, apple, vec(dBodyGetPosition(w.apples[i].body)), w.apples[i].stem != nullptr);
   }
   for (int other = 0; other < 2; ++other) {
-    appendArm(moving, w.model, w.arms[static_cast<std::size_t>(other)].world_T_base,
+    appendArm(capture.moving, w.model, w.arms[static_cast<std::size_t>(other)].world_T_base,
               Eigen::VectorXd(w.arms[static_cast<std::size_t>(other)].state.position), other);
   }
-  RgbdImage image;
-  image.arm = arm;
-  image.stamp_s = w.time;
-  image.joint_positions = w.arms[static_cast<std::size_t>(a)].state.position;
+  capture.arm = arm;
+  capture.stamp_s = w.time;
+  capture.joint_positions = w.arms[static_cast<std::size_t>(a)].state.position;
   // The camera pose from the joint state, as a driver on the real arm would have it.
-  image.world_T_camera =
-      armCameraPose(w.model, w.arms[static_cast<std::size_t>(a)].world_T_base, Eigen::VectorXd(image.joint_positions));
-  image.frame = w.renderer.render(w.static_scene, moving, image.world_T_camera, SensorEffects{},
-                                  mix64(w.config.render_seed * 0x100000001B3ULL + (++w.frame_counter)));
+  capture.world_T_camera = armCameraPose(w.model, w.arms[static_cast<std::size_t>(a)].world_T_base,
+                                         Eigen::VectorXd(capture.joint_positions));
+  capture.frame_seed = mix64(w.config.render_seed * 0x100000001B3ULL + (++w.frame_counter));
+  return capture;
+}
+
+RgbdImage SimWorld::renderCapture(const FrameCapture& capture) { return renderCapture(capture, impl_->renderer); }
+
+RgbdImage SimWorld::renderCapture(const FrameCapture& capture, RgbdRenderer& renderer) const {
+  const Impl& w = *impl_;
+  RgbdImage image;
+  image.arm = capture.arm;
+  image.stamp_s = capture.stamp_s;
+  image.joint_positions = capture.joint_positions;
+  image.world_T_camera = capture.world_T_camera;
+  image.frame = renderer.render(w.static_scene, capture.moving, capture.world_T_camera, SensorEffects{},
+                                capture.frame_seed);
   return image;
 }
 
 GroundTruth SimWorld::groundTruth() const { return impl_->snapshot(); }
+std::uint64_t SimWorld::appleChangeCount() const { return impl_->apple_changes; }
 
 const Tree& SimWorld::tree() const { return impl_->tree; }
 const SceneDescription& SimWorld::scene() const { return impl_->scene; }

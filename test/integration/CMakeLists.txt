@@ -1,2 +1,3 @@
 # Multi-process suites (label: integration), one folder per layer.
 add_subdirectory(transport)
+add_subdirectory(sim)

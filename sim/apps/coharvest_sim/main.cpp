@@ -1,12 +1,15 @@
 // coharvest_sim: the simulated orchard, two UR5 arms and their wrist D435s.
 //
+// Streaming (the default): the simulated arms and cameras over Fast DDS (coharvest::sim_node).
 // Offline modes (no middleware): --render-dataset writes a detector training set, --snapshot
-// writes both cameras' frames. Streaming over Fast DDS joins when the transport layer lands.
+// writes both cameras' frames.
 #include <CLI/CLI.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <csignal>
 #include <cstdint>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <iostream>
@@ -21,11 +24,66 @@
 #include "coharvest/sim/orchard_geometry.hpp"
 #include "coharvest/sim/rgbd_renderer.hpp"
 #include "coharvest/sim/scene.hpp"
+#include "coharvest/sim/sim_node.hpp"
 #include "coharvest/sim/tree_generator.hpp"
+#include "coharvest/transport/participant.hpp"
 
 namespace {
 
 using namespace coharvest;
+
+/// Exit code of usage and configuration errors (a bad flag, scene, camera or profile).
+constexpr int kUsageError = 2;
+
+volatile std::sig_atomic_t stop_signal = 0;
+volatile std::sig_atomic_t pause_toggles = 0;
+extern "C" void onStopSignal(int) { stop_signal = 1; }
+extern "C" void onPauseSignal(int) { pause_toggles = pause_toggles + 1; }
+
+/// --profile: a shipped profile's name, or a profile file.
+std::filesystem::path resolveProfile(const std::string& value) {
+  if (value.empty()) {
+    return transport::resolveProfileFileFromEnvironment("");
+  }
+  if (value == "localhost") return core::findDataFile(transport::kLocalhostProfile);
+  if (value == "field") return core::findDataFile(transport::kFieldProfile);
+  if (value == "discovery_server") return core::findDataFile(transport::kDiscoveryServerProfile);
+  try {
+    return transport::resolveProfileFile(value, "");
+  } catch (const core::InputError&) {
+    throw core::InputError("--profile '" + value +
+                           "' is neither a shipped profile (localhost, field, discovery_server) nor an existing "
+                           "Fast DDS profile file");
+  }
+}
+
+int stream(const sim::SceneDescription& scene, const core::RobotModel& model, const core::D435CameraModel& camera,
+           sim::SimNodeOptions options, const std::string& profile, bool bench) {
+  options.profile_file = resolveProfile(profile);
+  sim::SimNode node(scene, model, camera, options, std::cout);
+  std::signal(SIGINT, onStopSignal);
+  std::signal(SIGTERM, onStopSignal);
+  std::signal(SIGUSR1, onPauseSignal);
+  std::sig_atomic_t toggles_seen = 0;
+  sim::SimNodeControls controls;
+  controls.stop_requested = [] { return stop_signal != 0; };
+  controls.toggle_requested = [&toggles_seen] {
+    if (pause_toggles == toggles_seen) return false;
+    toggles_seen = pause_toggles;
+    return true;
+  };
+  const sim::SimNodeSummary summary = node.run(controls);
+  if (bench) {
+    const double wall = summary.wall_time_s > 0.0 ? summary.wall_time_s : 1.0;
+    std::cout << "coharvest_sim bench: scene " << scene.name << ", " << summary.sim_time_s << " s of sim time in "
+              << summary.wall_time_s << " s wall: real-time factor " << summary.realTimeFactor() << ", "
+              << static_cast<double>(summary.frames_published) / 2.0 / wall << " frames/s per camera ("
+              << summary.frames_published << " frames of both cameras at " << options.camera_hz
+              << " Hz sim time), loop waited " << summary.render_wait_s << " s for the renderer" << std::endl;
+  }
+  std::cout << "coharvest_sim: stopped at sim t=" << summary.sim_time_s << " s" << std::endl;
+  return 0;
+}
 
 void writeSnapshot(const sim::SceneDescription& scene, const core::RobotModel& model,
                    const core::D435CameraModel& camera, const std::filesystem::path& directory) {
@@ -75,6 +133,8 @@ int main(int argc, char** argv) {
   int images_per_tree = 10;
   std::string snapshot_dir;
   std::string camera_file;
+  sim::SimNodeOptions stream_options;
+  std::string profile;
   app.add_option("--scene", scene_file, "scene YAML (shipped: sim/scenes/orchard_row.yaml, paper_two_apples.yaml)")
       ->required();
   app.add_option("--seed", seed, "tree seed; replaces the scene's tree.seed");
@@ -86,24 +146,51 @@ int main(int argc, char** argv) {
       ->needs(dataset);
   app.add_option("--snapshot", snapshot_dir, "write each camera's frame at the scene's initial joint positions to DIR");
   app.add_option("--camera", camera_file, "camera YAML (default: D435 colour 640x480 with aligned depth)");
+  auto* group = app.add_option_group("streaming", "streaming mode (the default without --render-dataset/--snapshot)");
+  group->add_option("--rtf", stream_options.real_time_factor,
+                    "real-time factor: 1 real time, > 1 faster, 0 as fast as possible (rendering may hold it lower)")
+      ->capture_default_str();
+  group->add_option("--camera-hz", stream_options.camera_hz, "frames per second of sim time of each wrist camera; 0: none")
+      ->capture_default_str();
+  group->add_option("--domain", stream_options.domain_id, "DDS domain id")
+      ->capture_default_str()
+      ->check(CLI::Range(0, transport::kMaxDomainId));
+  group->add_option("--profile", profile,
+                    "Fast DDS profile: localhost | field | discovery_server | FILE (default: $COHARVEST_DDS_PROFILE, "
+                    "else localhost)");
+  group->add_option("--duration-s", stream_options.duration_s, "stop after this much sim time (0: until SIGINT/SIGTERM)")
+      ->capture_default_str();
+  group->add_flag("--paused", stream_options.start_paused, "start with sim time stopped (SIGUSR1 toggles pause)");
+  bool bench = false;
+  group->add_flag("--bench", bench,
+                  "benchmark: stream as fast as possible (--rtf 0) for --duration-s (default 20) and report the "
+                  "real-time factor reached with the cameras at --camera-hz");
   app.footer(
-      "Exit codes: 0 ok, 1 bad input (the message names the file, line and field). Streaming over Fast DDS "
-      "is not built yet: give --render-dataset or --snapshot.");
+      "Streaming publishes rt/<arm>/camera/rgbd, joint_states (125 Hz), gripper_state (20 Hz), rt/sim/clock (50 Hz), "
+      "rt/sim/ground_truth (5 Hz and on changes), rt/sim/heartbeat, and takes rt/<arm>/joint_command (POSITION), "
+      "joint_trajectory and gripper_command; stamps are sim time. SIGINT/SIGTERM stop it.\n"
+      "Exit codes: 0 ok, 2 bad usage or configuration (the message names the file, line and field or the "
+      "option), 1 any other failure.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
-    return app.exit(error);
+    const int code = app.exit(error);
+    return code == 0 ? 0 : kUsageError;
   }
   try {
-    if (dataset_dir.empty() && snapshot_dir.empty()) {
-      std::cerr << "coharvest_sim: nothing to do: give --render-dataset DIR or --snapshot DIR (streaming over Fast "
-                   "DDS is not built yet)\n";
-      return 1;
-    }
+    const bool streaming = dataset_dir.empty() && snapshot_dir.empty();
     const sim::SceneDescription scene = sim::loadSceneFile(scene_file, seed);
     const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
     const core::D435CameraModel camera =
         camera_file.empty() ? core::D435CameraModel::color640x480() : core::D435CameraModel::fromYamlFile(camera_file);
+    if (streaming) {
+      stream_options.world.render_seed = seed.value_or(scene.tree.seed);
+      if (bench) {
+        stream_options.real_time_factor = 0.0;
+        if (stream_options.duration_s == 0.0) stream_options.duration_s = 20.0;
+      }
+      return stream(scene, model, camera, stream_options, profile, bench);
+    }
     if (!snapshot_dir.empty()) {
       writeSnapshot(scene, model, camera, snapshot_dir);
     }
@@ -122,8 +209,10 @@ int main(int argc, char** argv) {
     return 0;
   } catch (const core::InputError& error) {
     std::cerr << "coharvest_sim: " << error.what() << "\n";
+    return kUsageError;
   } catch (const std::invalid_argument& error) {
     std::cerr << "coharvest_sim: " << error.what() << "\n";
+    return kUsageError;
   } catch (const std::exception& error) {
     std::cerr << "coharvest_sim: unexpected error: " << error.what() << "\n";
   }

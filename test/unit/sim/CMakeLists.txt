@@ -10,3 +10,5 @@ coharvest_add_test(sim_coharvest_sim_app_test SOURCES coharvest_sim_app_test.cpp
 target_compile_definitions(sim_coharvest_sim_app_test PRIVATE COHARVEST_SIM_BINARY="$<TARGET_FILE:coharvest_sim>")
 add_dependencies(sim_coharvest_sim_app_test coharvest_sim)
 coharvest_add_test(sim_random_test SOURCES random_test.cpp DEPS coharvest::sim_scene)
+coharvest_add_test(sim_control_test SOURCES sim_control_test.cpp DEPS coharvest::sim_control coharvest::core)
+coharvest_add_test(sim_bin_test SOURCES bin_test.cpp DEPS coharvest::sim_world coharvest::core)

@@ -30,6 +30,9 @@ TEST(CoharvestSimApp, HelpListsTheModes) {
   EXPECT_THAT(r.output, HasSubstr("--render-dataset"));
   EXPECT_THAT(r.output, HasSubstr("--snapshot"));
   EXPECT_THAT(r.output, HasSubstr("--seed"));
+  EXPECT_THAT(r.output, HasSubstr("--rtf"));
+  EXPECT_THAT(r.output, HasSubstr("--camera-hz"));
+  EXPECT_THAT(r.output, HasSubstr("--duration-s"));
 }
 
 TEST(CoharvestSimApp, MalformedSceneNamesFileLineAndField) {
@@ -41,15 +44,25 @@ TEST(CoharvestSimApp, MalformedSceneNamesFileLineAndField) {
     std::fclose(f);
   }
   const RunResult r = runSim("--scene " + bad.string() + " --snapshot " + (fs::temp_directory_path() / "unused").string());
-  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr(bad.string() + ":4: field 'tree.apple_count' has value 'many'"));
   fs::remove(bad);
 }
 
-TEST(CoharvestSimApp, WithoutAModeItSaysWhatToGive) {
-  const RunResult r = runSim("--scene " + kScenes + "orchard_row.yaml");
-  EXPECT_EQ(r.exit_code, 1);
-  EXPECT_THAT(r.output, HasSubstr("give --render-dataset DIR or --snapshot DIR"));
+// Streaming is the default mode; its options are checked before any DDS participant opens, so
+// these runs stay off the network.
+TEST(CoharvestSimApp, StreamingOptionsOutOfRangeAreUsageErrors) {
+  RunResult r = runSim("--scene " + kScenes + "paper_two_apples.yaml --rtf -2");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--rtf is -2"));
+  r = runSim("--scene " + kScenes + "paper_two_apples.yaml --camera-hz 5000");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--camera-hz"));
+  r = runSim("--scene " + kScenes + "paper_two_apples.yaml --domain 999");
+  EXPECT_EQ(r.exit_code, 2);
+  r = runSim("--scene " + kScenes + "paper_two_apples.yaml --profile /nonexistent/profile.xml");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--profile '/nonexistent/profile.xml' is neither a shipped profile"));
 }
 
 TEST(CoharvestSimApp, CountNeedsDatasetMode) {

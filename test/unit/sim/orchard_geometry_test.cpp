@@ -70,13 +70,14 @@ TEST(AppleMaterial, VarietiesHaveTheirColours) {
   EXPECT_GT(appleMaterial(brighter).albedo.sum(), r.albedo.sum());
 }
 
-TEST(MakeStaticScene, HoldsTreeBackdropAndPedestals) {
+TEST(MakeStaticScene, HoldsTreeBackdropPedestalsAndTheBin) {
   SceneDescription scene = loadSceneFile(kScenes + "orchard_row.yaml");
   const Tree tree = buildTree(scene);
   const RenderScene with = makeStaticScene(scene, tree);
   scene.backdrop.enabled = false;
   const RenderScene without = makeStaticScene(scene, tree);
-  EXPECT_EQ(without.primitives.size(), tree.wood.size() + tree.leaves.size() + 2);
+  // Two pedestals and the bin's floor and four walls.
+  EXPECT_EQ(without.primitives.size(), tree.wood.size() + tree.leaves.size() + 2 + 5);
   EXPECT_GT(with.primitives.size(), without.primitives.size() + 50);
 }
 

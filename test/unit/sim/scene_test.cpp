@@ -101,5 +101,46 @@ TEST(LoadScene, ExplicitPoseAndJointsAreRead) {
   EXPECT_NEAR(scene.search_arm.pedestal_height_m, 0.5, 1e-12);  // defaults to the base height
 }
 
+TEST(LoadScene, ShippedScenesPlaceTheBinExplicitlyBesideTheGraspArm) {
+  for (const char* file : {"orchard_row.yaml", "paper_two_apples.yaml"}) {
+    const SceneDescription scene = loadSceneFile(kScenes + file);
+    EXPECT_TRUE(scene.bin.centre.isApprox(Eigen::Vector3d(-0.75, -0.85, 0.15), 1e-12)) << file;
+    EXPECT_TRUE(scene.bin.size.isApprox(Eigen::Vector3d(0.4, 0.4, 0.3), 1e-12)) << file;
+    // On the ground, and away from the tree (trunk at the origin) further than the Grasp arm.
+    EXPECT_NEAR(scene.bin.centre.z() - 0.5 * scene.bin.size.z(), 0.0, 1e-12) << file;
+    EXPECT_GT(scene.bin.centre.head<2>().norm(), scene.grasp_arm.world_T_base.translation().head<2>().norm()) << file;
+  }
+}
+
+TEST(LoadScene, BinDefaultsBesideTheGraspArmAndContainsItsInside) {
+  const SceneDescription scene = loadSceneString("arms:\n  grasp: {base_xyz: [-1.0, 0.0, 1.0]}\n", "s.yaml");
+  EXPECT_TRUE(scene.bin.centre.isApprox(Eigen::Vector3d(-1.15, -0.49, 0.15), 1e-12));
+  EXPECT_TRUE(scene.bin.contains(Eigen::Vector3d(-1.15, -0.49, 0.05)));
+  EXPECT_TRUE(scene.bin.contains(Eigen::Vector3d(-0.96, -0.30, 0.29)));
+  EXPECT_FALSE(scene.bin.contains(Eigen::Vector3d(-1.15, -0.49, 0.31)));  // above the rim
+  EXPECT_FALSE(scene.bin.contains(Eigen::Vector3d(-0.94, -0.49, 0.05)));  // beside it
+}
+
+TEST(LoadScene, ExplicitBinIsRead) {
+  const SceneDescription scene =
+      loadSceneString("arms: {}\nbin:\n  centre: [1, 2, 0.25]\n  size_m: [0.6, 0.5, 0.5]\n", "s.yaml");
+  EXPECT_TRUE(scene.bin.centre.isApprox(Eigen::Vector3d(1, 2, 0.25), 1e-12));
+  EXPECT_TRUE(scene.bin.size.isApprox(Eigen::Vector3d(0.6, 0.5, 0.5), 1e-12));
+}
+
+TEST(LoadScene, MalformedBinNamesFileLineAndField) {
+  EXPECT_THAT(loadError("arms: {}\nbin: [1, 2, 3]\n"), HasSubstr("bad.yaml:2: field 'bin' must be a mapping"));
+  EXPECT_THAT(loadError("arms: {}\nbin:\n  center: [0, 0, 0.15]\n"),
+              HasSubstr("bad.yaml:3: unknown field 'bin.center'; valid fields here: centre, size_m"));
+  EXPECT_THAT(loadError("arms: {}\nbin:\n  centre: [0, 0]\n"),
+              HasSubstr("bad.yaml:3: field 'bin.centre' must be a list of 3 numbers"));
+  EXPECT_THAT(loadError("arms: {}\nbin:\n  size_m: [0.4, wide, 0.3]\n"),
+              HasSubstr("bad.yaml:3: field 'bin.size_m' entry 1 has value 'wide', expected a number"));
+  EXPECT_THAT(loadError("arms: {}\nbin:\n  size_m: [0.4, 0.01, 0.3]\n"),
+              HasSubstr("bad.yaml:3: field 'bin.size_m' entry 1 is 0.01 m; each extent must lie in [0.05, 3] m"));
+  EXPECT_THAT(loadError("arms: {}\nbin:\n  centre: [0, 0, 0.05]\n"),
+              HasSubstr("bad.yaml:3: field 'bin.centre' puts the bin's floor at z = -0.1 m, below the ground"));
+}
+
 }  // namespace
 }  // namespace coharvest::sim

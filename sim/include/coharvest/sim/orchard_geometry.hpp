@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <utility>
 #include <vector>
 
 #include "coharvest/core/robot_model.hpp"
@@ -13,6 +14,10 @@ namespace coharvest::sim {
 /// The parts of a scene that never move: wood, leaves, distant rows, the arms' pedestals.
 /// Apples and arms are added per frame (appendApple, appendArm) because they move.
 [[nodiscard]] RenderScene makeStaticScene(const SceneDescription& scene, const Tree& tree);
+
+/// The bin's floor and four walls as boxes (centre, full extents), world frame: what the
+/// physics collides with and the renderer draws.
+[[nodiscard]] std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> binPanels(const BinDescription& bin);
 
 /// Sets the scene's sky and sun and rebuilds its sun shadows (cast by the tree and the
 /// pedestals over 6 m round the trunk) when the preset has a sun.

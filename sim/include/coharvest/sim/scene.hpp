@@ -75,6 +75,22 @@ struct BackdropParameters {
   int rows_each_side = 2;
 };
 
+/// An open-topped box on the ground that released apples fall into (the harvest bin).
+struct BinDescription {
+  Eigen::Vector3d centre{-0.75, -0.85, 0.15};  ///< centre of the box, world, m
+  Eigen::Vector3d size{0.4, 0.4, 0.3};         ///< outer extents along world x, y, z, m
+
+  /// True when `point` lies inside the box (its footprint, from the floor to the rim).
+  [[nodiscard]] bool contains(const Eigen::Vector3d& point) const {
+    const Eigen::Vector3d d = (point - centre).cwiseAbs();
+    return d.x() <= 0.5 * size.x() && d.y() <= 0.5 * size.y() && d.z() <= 0.5 * size.z();
+  }
+};
+
+/// Where the bin goes when a scene gives none: on the ground beside the Grasp arm, on the side
+/// away from the Search arm and back from the tree, where the Grasp arm reaches above it.
+[[nodiscard]] BinDescription defaultBin(const Eigen::Isometry3d& world_T_grasp_base);
+
 struct SceneDescription {
   std::string name;
   std::string source;  ///< file the scene came from (for messages)
@@ -88,6 +104,7 @@ struct SceneDescription {
   LightingPreset lighting = LightingPreset::kOvercast;
   double sun_azimuth_rad = 0.0;
   double stem_break_force_n = 20.0;  ///< pull force that breaks an apple's stem
+  BinDescription bin;                ///< `bin:` block, else defaultBin(grasp_arm.world_T_base)
 
   [[nodiscard]] const ArmPlacement& arm(ArmRole role) const {
     return role == ArmRole::kGrasp ? grasp_arm : search_arm;

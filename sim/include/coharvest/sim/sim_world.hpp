@@ -53,6 +53,8 @@ struct AppleTruth {
   /// A vacuum-cup approach from the Grasp arm's side has an IK solution inside the joint
   /// limits (computed for the apple's hanging position).
   bool reachable_by_grasp_arm = false;
+  /// Off its stem, free, and inside the scene's bin (released above it and landed in it).
+  bool in_bin = false;
 };
 
 /// A link of an arm touching something it should not (wood, ground, the other arm).
@@ -60,7 +62,7 @@ struct CollisionEvent {
   double time_s = 0.0;
   ArmRole arm = ArmRole::kGrasp;
   std::string link;
-  std::string other;  ///< "wood", "ground", "arm:<link>", "apple:<id>" is not a collision
+  std::string other;  ///< "wood", "ground", "bin", "<arm> arm <link>"; touching an apple is not a collision
 };
 
 struct GroundTruth {
@@ -83,6 +85,17 @@ struct RgbdImage {
   core::JointVector6 joint_positions;  ///< the arm's joints at capture
   Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
   RenderedFrame frame;                 ///< bgr8 colour, uint16 mm depth aligned to it, intrinsics, object ids
+};
+
+/// Everything a wrist frame depends on, taken from the world at one instant (cheap): it can be
+/// rendered later, on another thread, while the world steps on.
+struct FrameCapture {
+  ArmRole arm = ArmRole::kGrasp;
+  double stamp_s = 0.0;
+  core::JointVector6 joint_positions = core::JointVector6::Zero();
+  Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
+  std::vector<RenderPrimitive> moving;  ///< apples and both arms as they were
+  std::uint64_t frame_seed = 0;
 };
 
 enum class GraspStatus { kGrasped, kNoAppleInTolerance, kMisaligned, kAlreadyHolding };
@@ -130,8 +143,20 @@ class SimWorld {
   /// For tests and for scripted disturbances (wind, a careless pull).
   void setAppleExternalForce(int apple_id, const Eigen::Vector3d& force_n);
 
+  /// renderCapture(captureFrame(arm)).
   [[nodiscard]] RgbdImage render(ArmRole arm);
+  /// The state a frame of `arm`'s camera shows, now.
+  [[nodiscard]] FrameCapture captureFrame(ArmRole arm);
+  /// Draws a capture. Reads only what never changes after construction, so it may run on
+  /// another thread while step() and the rest run here; one renderCapture/render at a time.
+  [[nodiscard]] RgbdImage renderCapture(const FrameCapture& capture);
+  /// The same with the caller's renderer (same camera model), so that several captures can be
+  /// drawn at once, one renderer per thread; reads only the world's static scene.
+  [[nodiscard]] RgbdImage renderCapture(const FrameCapture& capture, RgbdRenderer& renderer) const;
   [[nodiscard]] GroundTruth groundTruth() const;
+  /// +1 whenever an apple changes state or lands in (or leaves) the bin: a cheap way for a
+  /// process wrapper to publish the ground truth on every change.
+  [[nodiscard]] std::uint64_t appleChangeCount() const;
   [[nodiscard]] const Tree& tree() const;
   [[nodiscard]] const SceneDescription& scene() const;
 
