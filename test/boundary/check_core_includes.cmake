@@ -4,7 +4,7 @@
 if(NOT ROOT)
   message(FATAL_ERROR "pass -DROOT=<coharvest source tree>")
 endif()
-set(layers core perception planning coordination)
+set(layers core perception planning coordination control)
 set(files "")
 foreach(layer IN LISTS layers)
   file(GLOB_RECURSE found

@@ -1,3 +1,4 @@
 # Multi-process suites (label: integration), one folder per layer.
 add_subdirectory(transport)
 add_subdirectory(sim)
+add_subdirectory(arm)

@@ -79,6 +79,12 @@ macro(coharvest_require_coordination)
   coharvest_find_package(ZLIB DEBIAN zlib1g-dev)                          # ZLIB::ZLIB (the journal's CRC-32)
 endmacro()
 
+macro(coharvest_require_control)
+  coharvest_require_planning()
+  coharvest_require_perception()
+  find_package(Threads REQUIRED)                                          # Threads::Threads (the inference worker)
+endmacro()
+
 macro(coharvest_require_transport)
   coharvest_find_package(fastcdr DEBIAN libfastcdr-dev)                   # fastcdr (no namespace)
   coharvest_find_package(fastrtps 2.9 DEBIAN libfastrtps-dev)             # fastrtps; there is no fastdds package in 2.x

@@ -12,7 +12,7 @@
 # end of configuration walks every core library's link closure, so a later
 # target_link_libraries() cannot sneak one in either.
 
-set(COHARVEST_CORE_LAYERS core perception planning coordination)
+set(COHARVEST_CORE_LAYERS core perception planning coordination control)
 set(COHARVEST_FORBIDDEN_IN_CORE_REGEX
   "(fastrtps|fastdds|fastcdr|(^|[^a-z]|lib)lcm([^a-z]|types|$)|coharvest_msgs|coharvest::msgs|coharvest_transport|coharvest::transport|coharvest_drivers|coharvest::drivers)")
 

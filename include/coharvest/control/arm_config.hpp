@@ -1,0 +1,79 @@
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "coharvest/control/arm_driver.hpp"
+#include "coharvest/core/ur_inverse_kinematics.hpp"
+
+namespace coharvest::control {
+
+/// Detector settings of the arm process (perception::YoloDetectorConfig's subset an operator tunes).
+struct DetectorSettings {
+  std::filesystem::path model;    ///< Darknet .cfg or .onnx; resolved against the data path
+  std::filesystem::path weights;  ///< empty: beside the cfg
+  double confidence = 0.25;       ///< (0, 1)
+  double nms = 0.45;              ///< (0, 1]
+  int threads = 1;                ///< OpenCV threads, >= 0 (0: OpenCV's default)
+};
+
+/// How commands move the arm and when it counts as arrived / at rest.
+struct MotionSettings {
+  double velocity_scale = 0.5;          ///< (0, 1] of the URDF joint velocity limits
+  double acceleration_rad_s2 = 1.5;     ///< (0, 10]
+  double rest_velocity_rad_s = 0.02;    ///< every |joint velocity| below this: at rest
+  double arrival_tolerance_rad = 0.02;  ///< every joint within this of the goal: arrived
+  double settle_timeout_s = 5.0;        ///< beyond the trajectory's duration, before giving up
+  double frame_timeout_s = 5.0;         ///< waiting for a frame captured at rest
+  std::uint32_t planner_iterations = 5000;  ///< joint-space RRT-Connect budget when the straight move collides
+  /// Every link shape is inflated by this much in collision checks (and motions are checked at
+  /// steps that move no point further). The scenes' start poses put the camera within 5 mm of
+  /// the wrist, so more than ~4 mm would call them colliding and freeze the arm.
+  double link_padding_m = 0.004;
+};
+
+/// Approach, grasp, place and retreat geometry.
+struct GraspSettings {
+  double target_gate_m = 0.08;      ///< a detection farther than this from the commanded target is another apple
+  double standoff_m = 0.12;         ///< pre-grasp: TCP this far from the apple surface
+  double contact_offset_m = 0.003;  ///< final TCP distance from the surface (the sim seals within 12 mm)
+  double pull_back_m = 0.15;        ///< after sealing, back along the approach axis (breaks the stem)
+  double retreat_m = 0.15;          ///< RETREAT: back along -tool z
+  int servo_iterations = 3;         ///< re-localizations at the pre-grasp pose
+  double servo_converged_m = 0.005; ///< stop servoing when the target moves less than this
+  double grip_timeout_s = 2.0;      ///< vacuum on -> holding, and vacuum off -> released
+};
+
+/// Everything an arm process is configured with (deploy/config/<role>_arm.yaml). Loaded and
+/// validated at start: a bad field is a core::InputError naming the file, the field and the fix.
+struct ArmConfig {
+  std::string source;  ///< file it came from
+  ArmRole role = ArmRole::kGrasp;
+  std::string driver = "sim";
+  std::filesystem::path urdf = "models/ur5/ur5.urdf";
+  std::filesystem::path camera_intrinsics = "third_party_configs/realsense/d435_color_640x480.yaml";
+  /// World pose of the controller Base frame (URDF link `base`, the IK reference).
+  Eigen::Isometry3d world_T_base = Eigen::Isometry3d::Identity();
+  core::JointVector6 initial_q = core::JointVector6::Zero();  ///< informational; the driver reports the real joints
+  DetectorSettings detector;
+  std::vector<core::JointVector6> scan_viewpoints;  ///< rad (the file gives degrees)
+  core::JointVector6 bin_q = core::JointVector6::Zero();  ///< rad (the file gives degrees)
+  MotionSettings motion;
+  GraspSettings grasp;
+  double heartbeat_hz = 4.0;
+  double status_hz = 2.0;
+};
+
+/// Parses and validates an arm config. Relative paths in it stay relative (resolve them with
+/// core::findDataFile or against the file's folder). Throws core::InputError.
+[[nodiscard]] ArmConfig loadArmConfig(const std::filesystem::path& path);
+[[nodiscard]] ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source);
+
+/// Takes the arm's base pose and initial joints from a simulator scene file (its
+/// `arms.<role>` block: base_xyz, base_rpy_deg, initial_q_deg). Throws core::InputError.
+void applyScene(ArmConfig& config, const std::filesystem::path& scene_file);
+
+}  // namespace coharvest::control

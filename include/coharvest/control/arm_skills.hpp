@@ -1,0 +1,141 @@
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "coharvest/control/arm_config.hpp"
+#include "coharvest/control/arm_driver.hpp"
+#include "coharvest/control/frame_perception.hpp"
+#include "coharvest/core/robot_model.hpp"
+#include "coharvest/planning/heuristic_positioning.hpp"
+#include "coharvest/planning/joint_space_planner.hpp"
+
+namespace coharvest::control {
+
+enum class SkillKind : std::uint8_t { kScan, kMoveAlong, kApproachAndGrasp, kVerifyEmpty, kPlace, kRetreat, kStop };
+[[nodiscard]] const char* toString(SkillKind kind);
+
+/// A command as the skills see it (the process turns ArmCommand messages into these).
+struct ArmTask {
+  std::uint64_t id = 0;
+  SkillKind kind = SkillKind::kStop;
+  std::vector<Eigen::Vector3d> waypoints;  ///< kMoveAlong: TCP positions, world
+  std::optional<Eigen::Vector3d> target;   ///< the apple centre, world (kMoveAlong: what to look at)
+  double target_diameter_m = 0.0;
+};
+
+/// The Search arm's PathRequest: connect blue node `apple_node_id` to one of the green nodes.
+struct ConnectTask {
+  std::uint64_t id = 0;  ///< request_id == the coordinator's command id
+  std::uint64_t apple_node_id = 0;
+  Eigen::Vector3d apple_position = Eigen::Vector3d::Zero();
+  std::vector<std::uint64_t> green_ids;
+  std::vector<Eigen::Vector3d> green_positions;
+};
+
+enum class SkillResult : std::uint8_t { kSucceeded, kFailed, kAborted };
+[[nodiscard]] const char* toString(SkillResult result);
+
+/// How a command ended (ArmStatus fields).
+struct SkillOutcome {
+  SkillResult result = SkillResult::kFailed;
+  std::string reason;  ///< why it failed or was aborted; a short summary when it succeeded
+  bool target_absent = false;
+  std::optional<Eigen::Vector3d> reached_location;  ///< TCP, world
+  bool holding_apple = false;
+  [[nodiscard]] bool succeeded() const { return result == SkillResult::kSucceeded; }
+};
+
+/// Observations of one frame, for rt/<arm>/observations.
+struct ViewpointObservation {
+  PerceivedFrame frame;
+  bool at_viewpoint = false;
+  Eigen::Vector3d viewpoint_position = Eigen::Vector3d::Zero();  ///< TCP, world
+};
+
+/// What a ConnectTask produced, for rt/search/path_proposal.
+struct PathProposalResult {
+  bool found = false;
+  std::uint64_t start_node_id = 0;
+  std::vector<Eigen::Vector3d> waypoints_world;  ///< from the green node towards the apple
+  std::string reason;
+};
+
+/// The command executors of one arm, written against ArmDriver and plain values. One command
+/// runs at a time (the control thread's); requestAbort() may be called from any thread and makes
+/// the running command stop the arm and end kAborted.
+///
+/// Every motion is a joint-space move checked by ArmCollisionChecker (ground, self) through
+/// JointSpacePlanner, time-parameterized within the URDF limits; a move that cannot be checked
+/// fails with the reason and sends nothing.
+class ArmSkills {
+ public:
+  using ObservationSink = std::function<void(const ViewpointObservation&)>;
+
+  /// Throws core::InputError when the model is not a UR arm.
+  ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core::RobotModel& model, const ArmConfig& config,
+            const core::CameraIntrinsics& intrinsics, ObservationSink sink);
+
+  [[nodiscard]] SkillOutcome run(const ArmTask& task);
+  [[nodiscard]] SkillOutcome scan(const ArmTask& task);
+  [[nodiscard]] SkillOutcome moveAlong(const ArmTask& task);
+  [[nodiscard]] SkillOutcome approachAndGrasp(const ArmTask& task);
+  [[nodiscard]] SkillOutcome verifyEmpty(const ArmTask& task);
+  [[nodiscard]] SkillOutcome place(const ArmTask& task);
+  [[nodiscard]] SkillOutcome retreat(const ArmTask& task);
+  /// Search arm: Heuristic Positioning -> move -> still frame -> In-Image RRT-Connect.
+  [[nodiscard]] SkillOutcome connect(const ConnectTask& task, PathProposalResult& proposal);
+
+  /// Any thread: the running command stops the arm and ends kAborted. Sticky until clearAbort().
+  void requestAbort() { abort_.store(true); }
+  void clearAbort() { abort_.store(false); }
+  [[nodiscard]] bool abortRequested() const { return abort_.load(); }
+
+  /// The TCP now (world), from the driver's joints.
+  [[nodiscard]] std::optional<Eigen::Vector3d> tcpNow() const;
+  [[nodiscard]] const CameraPoseModel& poses() const { return poses_; }
+  /// TCP pose at `position` whose z (the cup axis, the camera's view direction) points at
+  /// `look_at`, rolled to stay nearest `reference`'s orientation.
+  [[nodiscard]] static Eigen::Isometry3d lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
+                                                    const Eigen::Matrix3d& reference);
+
+ private:
+  struct Motion {
+    bool ok = false;
+    bool aborted = false;
+    std::string reason;
+  };
+  [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what);
+  [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
+  [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what);
+  /// Waits until the arm is at rest; returns the time rest was seen, nullopt on abort/timeout.
+  [[nodiscard]] std::optional<double> waitForRest(double timeout_s);
+  [[nodiscard]] std::optional<PerceivedFrame> stillFrame(std::string& reason);
+  [[nodiscard]] std::optional<std::shared_ptr<const CameraFrame>> stillRawFrame(std::string& reason);
+  void publishAtViewpoint(const PerceivedFrame& frame);
+  [[nodiscard]] const LocatedApple* nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const;
+  [[nodiscard]] core::JointVector6 currentJoints() const;
+  [[nodiscard]] SkillOutcome fail(std::string reason) const;
+  [[nodiscard]] SkillOutcome aborted(std::string reason);
+
+  ArmDriver& driver_;
+  PerceptionSource& perception_;
+  core::RobotModel model_;
+  ArmConfig config_;
+  core::CameraIntrinsics intrinsics_;
+  ObservationSink sink_;
+  CameraPoseModel poses_;
+  Eigen::Isometry3d world_T_root_;
+  planning::ArmCollisionChecker checker_;
+  planning::JointSpacePlanner planner_;
+  std::atomic<bool> abort_{false};
+  std::uint64_t task_id_ = 0;  ///< the command the trajectories sent belong to
+};
+
+}  // namespace coharvest::control

@@ -1,0 +1,252 @@
+#include "coharvest/control/arm_config.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "coharvest/core/errors.hpp"
+
+namespace coharvest::control {
+namespace {
+
+constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
+/// Reads fields of one YAML document and turns every problem into an InputError that names
+/// the file, the field and the fix.
+class Reader {
+ public:
+  explicit Reader(std::string source) : source_(std::move(source)) {}
+
+  [[nodiscard]] core::InputError error(const std::string& field, const std::string& problem) const {
+    return core::InputError(source_ + ": field '" + field + "' " + problem);
+  }
+
+  void checkKeys(const YAML::Node& node, const std::string& prefix, const std::set<std::string>& known) const {
+    for (const auto& entry : node) {
+      const std::string key = entry.first.as<std::string>();
+      if (known.count(key) == 0) {
+        std::string list;
+        for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+        throw error(prefix + key, "is not a known field; known fields here: " + list);
+      }
+    }
+  }
+
+  [[nodiscard]] YAML::Node map(const YAML::Node& parent, const std::string& key, const std::string& field) const {
+    const YAML::Node node = parent[key];
+    if (node && !node.IsMap()) throw error(field, "must be a mapping of fields");
+    return node;
+  }
+
+  [[nodiscard]] double number(const YAML::Node& parent, const std::string& key, const std::string& field,
+                              double fallback, double low, double high, bool low_open = false) const {
+    const YAML::Node node = parent[key];
+    if (!node) return fallback;
+    double value = 0.0;
+    try {
+      value = node.as<double>();
+    } catch (const YAML::Exception&) {
+      throw error(field, "must be a number (got '" + scalar(node) + "')");
+    }
+    if (!std::isfinite(value) || value > high || (low_open ? value <= low : value < low)) {
+      std::ostringstream range;
+      range << (low_open ? "(" : "[") << low << ", " << high << "]";
+      throw error(field, "is " + scalar(node) + "; it must lie in " + range.str());
+    }
+    return value;
+  }
+
+  [[nodiscard]] std::string text(const YAML::Node& parent, const std::string& key, const std::string& field,
+                                 const std::string& fallback, bool required = false) const {
+    const YAML::Node node = parent[key];
+    if (!node) {
+      if (required) throw error(field, "is missing");
+      return fallback;
+    }
+    if (!node.IsScalar()) throw error(field, "must be a string");
+    return node.as<std::string>();
+  }
+
+  template <int N>
+  [[nodiscard]] Eigen::Matrix<double, N, 1> vector(const YAML::Node& node, const std::string& field) const {
+    if (!node.IsSequence() || node.size() != static_cast<std::size_t>(N)) {
+      throw error(field, "must be a list of " + std::to_string(N) + " numbers, e.g. [" +
+                             std::string(N == 3 ? "0, 0, 0" : "0, -90, 90, -90, -90, 0") + "]");
+    }
+    Eigen::Matrix<double, N, 1> v;
+    for (int i = 0; i < N; ++i) {
+      try {
+        v[i] = node[static_cast<std::size_t>(i)].as<double>();
+      } catch (const YAML::Exception&) {
+        throw error(field, "entry " + std::to_string(i) + " must be a number");
+      }
+      if (!std::isfinite(v[i])) throw error(field, "entry " + std::to_string(i) + " must be finite");
+    }
+    return v;
+  }
+
+  [[nodiscard]] core::JointVector6 jointsDeg(const YAML::Node& node, const std::string& field) const {
+    const Eigen::Matrix<double, 6, 1> deg = vector<6>(node, field);
+    for (int i = 0; i < 6; ++i) {
+      if (std::abs(deg[i]) > 360.0) {
+        throw error(field, "entry " + std::to_string(i) + " is " + std::to_string(deg[i]) +
+                               " deg; UR5 joints lie in [-360, 360] deg (the file gives degrees, not radians)");
+      }
+    }
+    return deg * kDegree;
+  }
+
+ private:
+  static std::string scalar(const YAML::Node& node) { return node.IsScalar() ? node.Scalar() : "a non-scalar"; }
+  std::string source_;
+};
+
+Eigen::Isometry3d poseFromXyzRpy(const Eigen::Vector3d& xyz, const Eigen::Vector3d& rpy_deg) {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = xyz;
+  // URDF convention, as the simulator's scenes: Rz(yaw) Ry(pitch) Rx(roll).
+  pose.linear() = (Eigen::AngleAxisd(rpy_deg.z() * kDegree, Eigen::Vector3d::UnitZ()) *
+                   Eigen::AngleAxisd(rpy_deg.y() * kDegree, Eigen::Vector3d::UnitY()) *
+                   Eigen::AngleAxisd(rpy_deg.x() * kDegree, Eigen::Vector3d::UnitX()))
+                      .toRotationMatrix();
+  return pose;
+}
+
+YAML::Node loadYaml(const std::string& text, const std::string& source) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw core::InputError(source + ": not valid YAML (line " + std::to_string(e.mark.line + 1) + "): " + e.msg);
+  }
+}
+
+std::string readFile(const std::filesystem::path& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw core::InputError(what + " '" + path.string() + "' cannot be read (missing or not a file)");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+}  // namespace
+
+const char* toString(ArmRole role) { return role == ArmRole::kGrasp ? "grasp" : "search"; }
+
+ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source) {
+  const Reader r(source);
+  const YAML::Node root = loadYaml(yaml_text, source);
+  if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
+  r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
+                         "detector", "scan_viewpoints_deg", "bin_q_deg", "motion", "grasp", "heartbeat_hz",
+                         "status_hz"});
+  ArmConfig c;
+  c.source = source;
+  const std::string role = r.text(root, "role", "role", "", true);
+  if (role == "grasp") {
+    c.role = ArmRole::kGrasp;
+  } else if (role == "search") {
+    c.role = ArmRole::kSearch;
+  } else {
+    throw r.error("role", "is '" + role + "'; it must be 'grasp' or 'search'");
+  }
+  c.driver = r.text(root, "driver", "driver", "sim");
+  if (c.driver != "sim") {
+    throw r.error("driver", "is '" + c.driver + "'; the only driver so far is 'sim' (the simulator over DDS)");
+  }
+  c.urdf = r.text(root, "urdf", "urdf", c.urdf.string());
+  c.camera_intrinsics = r.text(root, "camera_intrinsics", "camera_intrinsics", c.camera_intrinsics.string());
+  if (!root["base_xyz"]) throw r.error("base_xyz", "is missing; give the arm's Base frame position in the world, m");
+  const Eigen::Vector3d xyz = r.vector<3>(root["base_xyz"], "base_xyz");
+  const Eigen::Vector3d rpy =
+      root["base_rpy_deg"] ? r.vector<3>(root["base_rpy_deg"], "base_rpy_deg") : Eigen::Vector3d::Zero();
+  c.world_T_base = poseFromXyzRpy(xyz, rpy);
+  if (root["initial_q_deg"]) c.initial_q = r.jointsDeg(root["initial_q_deg"], "initial_q_deg");
+
+  if (const YAML::Node d = r.map(root, "detector", "detector")) {
+    r.checkKeys(d, "detector.", {"model", "weights", "confidence", "nms", "threads"});
+    c.detector.model = r.text(d, "model", "detector.model", "models/yolo/apple.cfg");
+    c.detector.weights = r.text(d, "weights", "detector.weights", "");
+    c.detector.confidence = r.number(d, "confidence", "detector.confidence", 0.25, 0.0, 1.0, true);
+    c.detector.nms = r.number(d, "nms", "detector.nms", 0.45, 0.0, 1.0, true);
+    c.detector.threads = static_cast<int>(r.number(d, "threads", "detector.threads", 1, 0, 64));
+  } else {
+    c.detector.model = "models/yolo/apple.cfg";
+  }
+
+  const YAML::Node views = root["scan_viewpoints_deg"];
+  if (!views) throw r.error("scan_viewpoints_deg", "is missing; give at least one joint vector in degrees");
+  if (!views.IsSequence() || views.size() == 0) {
+    throw r.error("scan_viewpoints_deg", "must be a non-empty list of 6-joint vectors in degrees");
+  }
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    c.scan_viewpoints.push_back(r.jointsDeg(views[i], "scan_viewpoints_deg[" + std::to_string(i) + "]"));
+  }
+  if (!root["bin_q_deg"]) {
+    if (c.role == ArmRole::kGrasp) throw r.error("bin_q_deg", "is missing; the Grasp arm needs its bin pose (degrees)");
+    c.bin_q = c.scan_viewpoints.front();
+  } else {
+    c.bin_q = r.jointsDeg(root["bin_q_deg"], "bin_q_deg");
+  }
+
+  if (const YAML::Node m = r.map(root, "motion", "motion")) {
+    r.checkKeys(m, "motion.", {"velocity_scale", "acceleration_rad_s2", "rest_velocity_rad_s", "arrival_tolerance_rad",
+                               "settle_timeout_s", "frame_timeout_s", "planner_iterations", "link_padding_m"});
+    MotionSettings& s = c.motion;
+    s.velocity_scale = r.number(m, "velocity_scale", "motion.velocity_scale", s.velocity_scale, 0.0, 1.0, true);
+    s.acceleration_rad_s2 =
+        r.number(m, "acceleration_rad_s2", "motion.acceleration_rad_s2", s.acceleration_rad_s2, 0.0, 10.0, true);
+    s.rest_velocity_rad_s =
+        r.number(m, "rest_velocity_rad_s", "motion.rest_velocity_rad_s", s.rest_velocity_rad_s, 0.0, 1.0, true);
+    s.arrival_tolerance_rad =
+        r.number(m, "arrival_tolerance_rad", "motion.arrival_tolerance_rad", s.arrival_tolerance_rad, 0.0, 0.5, true);
+    s.settle_timeout_s = r.number(m, "settle_timeout_s", "motion.settle_timeout_s", s.settle_timeout_s, 0.0, 120.0, true);
+    s.frame_timeout_s = r.number(m, "frame_timeout_s", "motion.frame_timeout_s", s.frame_timeout_s, 0.0, 120.0, true);
+    s.planner_iterations = static_cast<std::uint32_t>(
+        r.number(m, "planner_iterations", "motion.planner_iterations", s.planner_iterations, 1, 1e6));
+    s.link_padding_m = r.number(m, "link_padding_m", "motion.link_padding_m", s.link_padding_m, 0.001, 0.05);
+  }
+  if (const YAML::Node g = r.map(root, "grasp", "grasp")) {
+    r.checkKeys(g, "grasp.", {"target_gate_m", "standoff_m", "contact_offset_m", "pull_back_m", "retreat_m",
+                              "servo_iterations", "servo_converged_m", "grip_timeout_s"});
+    GraspSettings& s = c.grasp;
+    s.target_gate_m = r.number(g, "target_gate_m", "grasp.target_gate_m", s.target_gate_m, 0.0, 0.5, true);
+    s.standoff_m = r.number(g, "standoff_m", "grasp.standoff_m", s.standoff_m, 0.03, 0.5);
+    s.contact_offset_m = r.number(g, "contact_offset_m", "grasp.contact_offset_m", s.contact_offset_m, -0.01, 0.012);
+    s.pull_back_m = r.number(g, "pull_back_m", "grasp.pull_back_m", s.pull_back_m, 0.0, 0.5, true);
+    s.retreat_m = r.number(g, "retreat_m", "grasp.retreat_m", s.retreat_m, 0.0, 0.5, true);
+    s.servo_iterations = static_cast<int>(r.number(g, "servo_iterations", "grasp.servo_iterations", s.servo_iterations, 0, 20));
+    s.servo_converged_m =
+        r.number(g, "servo_converged_m", "grasp.servo_converged_m", s.servo_converged_m, 0.0, 0.1, true);
+    s.grip_timeout_s = r.number(g, "grip_timeout_s", "grasp.grip_timeout_s", s.grip_timeout_s, 0.0, 30.0, true);
+  }
+  c.heartbeat_hz = r.number(root, "heartbeat_hz", "heartbeat_hz", c.heartbeat_hz, 0.5, 100.0);
+  c.status_hz = r.number(root, "status_hz", "status_hz", c.status_hz, 2.0, 100.0);
+  return c;
+}
+
+ArmConfig loadArmConfig(const std::filesystem::path& path) {
+  return parseArmConfig(readFile(path, "arm config"), path.string());
+}
+
+void applyScene(ArmConfig& config, const std::filesystem::path& scene_file) {
+  const std::string source = scene_file.string();
+  const YAML::Node root = loadYaml(readFile(scene_file, "scene file"), source);
+  const std::string role = toString(config.role);
+  const YAML::Node arm = root.IsMap() && root["arms"] && root["arms"].IsMap() ? root["arms"][role] : YAML::Node();
+  if (!arm || !arm.IsMap()) {
+    throw core::InputError(source + ": field 'arms." + role + "' is missing; the scene must place the " + role +
+                           " arm (base_xyz, initial_q_deg)");
+  }
+  const Reader r(source);
+  if (!arm["base_xyz"]) throw r.error("arms." + role + ".base_xyz", "is missing");
+  const Eigen::Vector3d xyz = r.vector<3>(arm["base_xyz"], "arms." + role + ".base_xyz");
+  const Eigen::Vector3d rpy =
+      arm["base_rpy_deg"] ? r.vector<3>(arm["base_rpy_deg"], "arms." + role + ".base_rpy_deg") : Eigen::Vector3d::Zero();
+  config.world_T_base = poseFromXyzRpy(xyz, rpy);
+  if (arm["initial_q_deg"]) config.initial_q = r.jointsDeg(arm["initial_q_deg"], "arms." + role + ".initial_q_deg");
+}
+
+}  // namespace coharvest::control

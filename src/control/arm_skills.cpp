@@ -1,0 +1,575 @@
+#include "coharvest/control/arm_skills.hpp"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <opencv2/imgproc.hpp>
+
+#include "coharvest/planning/depth_image.hpp"
+#include "coharvest/planning/in_image_rrt_connect.hpp"
+
+namespace coharvest::control {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+/// Wait step of the skills' polling loops, in the driver's clock: 50 Hz is well above what a
+/// rest or arrival check needs and cheap on a 2-core machine.
+constexpr double kPollS = 0.02;
+
+std::string fmt(const Eigen::Vector3d& p) {
+  std::ostringstream s;
+  s.precision(3);
+  s << std::fixed << "(" << p.x() << ", " << p.y() << ", " << p.z() << ")";
+  return s.str();
+}
+
+planning::CollisionCheckConfig collisionConfig(const ArmConfig& config) {
+  planning::CollisionCheckConfig c;
+  c.link_padding_m = config.motion.link_padding_m;
+  c.max_step_displacement_m = config.motion.link_padding_m;
+  return c;
+}
+
+planning::JointSpacePlannerConfig plannerConfig(const ArmConfig& config) {
+  planning::JointSpacePlannerConfig c;
+  c.collision = collisionConfig(config);
+  c.tip_frame = "tcp";
+  c.ik_base_frame = "base";
+  c.acceleration_limit = config.motion.acceleration_rad_s2;
+  c.velocity_scale = config.motion.velocity_scale;
+  c.max_iterations = config.motion.planner_iterations;
+  return c;
+}
+
+Eigen::Isometry3d worldTRoot(const core::RobotModel& model, const Eigen::Isometry3d& world_T_base) {
+  // The scene places the controller's Base frame; the checker wants the URDF's root link.
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
+  return world_T_base * model.pose(zero, 0, model.linkIndex("base"));
+}
+
+planning::WorldObstacles groundOnly() {
+  planning::WorldObstacles obstacles;
+  obstacles.ground_plane = true;
+  obstacles.ground_height_m = 0.0;
+  return obstacles;
+}
+
+/// The D435 (and the simulator's model of it) leaves scattered pixels without depth at edges and
+/// in IR shadows; In-Image RRT-Connect treats any unknown pixel under the gripper as blocked, so a
+/// few holes veto every start. A hole takes the nearest (smallest) depth measured within
+/// `radius_px`: the surface in front can only come nearer, so no space becomes freer than its
+/// neighbours say. Wide areas without returns (sky) stay unknown.
+cv::Mat fillDepthHoles(const cv::Mat& depth_mm, int radius_px) {
+  cv::Mat holes = depth_mm == 0;
+  cv::Mat far = depth_mm.clone();
+  far.setTo(std::numeric_limits<std::uint16_t>::max(), holes);
+  cv::Mat nearest;
+  cv::erode(far, nearest, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * radius_px + 1, 2 * radius_px + 1)));
+  cv::Mat filled = depth_mm.clone();
+  nearest.copyTo(filled, holes);
+  filled.setTo(0, filled == std::numeric_limits<std::uint16_t>::max());
+  return filled;
+}
+
+}  // namespace
+
+const char* toString(SkillKind kind) {
+  switch (kind) {
+    case SkillKind::kScan: return "SCAN";
+    case SkillKind::kMoveAlong: return "MOVE_ALONG_WAYPOINTS";
+    case SkillKind::kApproachAndGrasp: return "APPROACH_AND_GRASP";
+    case SkillKind::kVerifyEmpty: return "VERIFY_EMPTY";
+    case SkillKind::kPlace: return "PLACE";
+    case SkillKind::kRetreat: return "RETREAT";
+    case SkillKind::kStop: return "STOP";
+  }
+  return "?";
+}
+
+const char* toString(SkillResult result) {
+  switch (result) {
+    case SkillResult::kSucceeded: return "SUCCEEDED";
+    case SkillResult::kFailed: return "FAILED";
+    case SkillResult::kAborted: return "ABORTED";
+  }
+  return "?";
+}
+
+ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core::RobotModel& model,
+                     const ArmConfig& config, const core::CameraIntrinsics& intrinsics, ObservationSink sink)
+    : driver_(driver),
+      perception_(perception),
+      model_(model),
+      config_(config),
+      intrinsics_(intrinsics),
+      sink_(std::move(sink)),
+      poses_(model, config.world_T_base),
+      world_T_root_(worldTRoot(model, config.world_T_base)),
+      checker_(model, world_T_root_, groundOnly(), collisionConfig(config)),
+      planner_(model, plannerConfig(config)) {}
+
+Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
+                                        const Eigen::Matrix3d& reference) {
+  Eigen::Vector3d z = look_at - position;
+  if (z.norm() < 1e-9) z = reference.col(2);
+  z.normalize();
+  // Keep the roll about the view axis nearest the reference, so consecutive poses do not spin
+  // the wrist (and the camera image) for nothing.
+  Eigen::Vector3d x = reference.col(0) - z * z.dot(reference.col(0));
+  if (x.norm() < 1e-6) x = reference.col(1) - z * z.dot(reference.col(1));
+  x.normalize();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear().col(0) = x;
+  pose.linear().col(1) = z.cross(x);
+  pose.linear().col(2) = z;
+  pose.translation() = position;
+  return pose;
+}
+
+core::JointVector6 ArmSkills::currentJoints() const {
+  const std::optional<JointReading> j = driver_.joints();
+  return j ? j->position : config_.initial_q;
+}
+
+std::optional<Eigen::Vector3d> ArmSkills::tcpNow() const {
+  const std::optional<JointReading> j = driver_.joints();
+  if (!j) return std::nullopt;
+  return poses_.worldTTcp(j->position).translation();
+}
+
+SkillOutcome ArmSkills::fail(std::string reason) const {
+  SkillOutcome o;
+  o.result = SkillResult::kFailed;
+  o.reason = std::move(reason);
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+SkillOutcome ArmSkills::aborted(std::string reason) {
+  driver_.holdPosition(currentJoints());
+  SkillOutcome o;
+  o.result = SkillResult::kAborted;
+  o.reason = std::move(reason);
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
+                                     const std::string& what) {
+  Motion m;
+  if (!move.planned()) {
+    m.reason = what + ": " + std::string(planning::toString(move.status)) + (move.reason.empty() ? "" : " (" + move.reason + ")");
+    return m;
+  }
+  const double start = driver_.now();
+  const double duration = move.trajectory.segments.empty() ? 0.0 : move.trajectory.duration();
+  if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
+  const double deadline = start + duration + config_.motion.settle_timeout_s;
+  while (true) {
+    if (abort_.load()) {
+      m.aborted = true;
+      m.reason = what + ": aborted";
+      return m;
+    }
+    const std::optional<JointReading> j = driver_.joints();
+    if (j && driver_.now() >= start + duration) {
+      const bool arrived = (j->position - goal).cwiseAbs().maxCoeff() <= config_.motion.arrival_tolerance_rad;
+      const bool still = !j->velocity_known || j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
+      if (arrived && still) {
+        m.ok = true;
+        return m;
+      }
+    }
+    if (driver_.now() >= deadline) {
+      const double error = j ? (j->position - goal).cwiseAbs().maxCoeff() : std::numeric_limits<double>::infinity();
+      std::ostringstream s;
+      s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
+        << " s (largest joint error " << error << " rad)";
+      m.reason = s.str();
+      return m;
+    }
+    driver_.waitFor(kPollS);
+  }
+}
+
+ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const std::string& what) {
+  const core::JointVector6 start = currentJoints();
+  return execute(planner_.planToJoints(checker_, start, goal), goal, what);
+}
+
+ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
+  const core::JointVector6 start = currentJoints();
+  planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp);
+  if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
+                          move.status == planning::MoveStatus::kGoalInvalid)) {
+    // The roll about the view axis is free: try the wrist turned, nearest turn first.
+    for (const double roll : {kPi / 2.0, -kPi / 2.0, kPi}) {
+      Eigen::Isometry3d rolled = world_T_tcp;
+      rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      planning::MoveResult alternative = planner_.planToPose(checker_, start, rolled);
+      if (alternative.planned()) {
+        move = std::move(alternative);
+        break;
+      }
+    }
+  }
+  if (!move.planned()) return execute(move, start, what);
+  return execute(move, move.path.back(), what);
+}
+
+std::optional<double> ArmSkills::waitForRest(double timeout_s) {
+  const double deadline = driver_.now() + timeout_s;
+  std::optional<core::JointVector6> previous;
+  while (!abort_.load()) {
+    const std::optional<JointReading> j = driver_.joints();
+    if (j) {
+      bool still = false;
+      if (j->velocity_known) {
+        still = j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
+      } else if (previous) {
+        still = (j->position - *previous).cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s * kPollS;
+      }
+      if (still) return driver_.now();
+      previous = j->position;
+    }
+    if (driver_.now() >= deadline) return std::nullopt;
+    driver_.waitFor(kPollS);
+  }
+  return std::nullopt;
+}
+
+std::optional<PerceivedFrame> ArmSkills::stillFrame(std::string& reason) {
+  const std::optional<double> rest = waitForRest(config_.motion.settle_timeout_s);
+  if (!rest) {
+    reason = abort_.load() ? "aborted" : "the arm did not come to rest";
+    return std::nullopt;
+  }
+  // A frame exposed after rest began shows the scene from this pose, not a blur of the move.
+  std::optional<PerceivedFrame> frame = perception_.perceivedAfter(*rest, config_.motion.frame_timeout_s, abort_);
+  if (!frame) reason = abort_.load() ? "aborted" : "no camera frame captured at rest within the frame timeout";
+  return frame;
+}
+
+std::optional<std::shared_ptr<const CameraFrame>> ArmSkills::stillRawFrame(std::string& reason) {
+  const std::optional<double> rest = waitForRest(config_.motion.settle_timeout_s);
+  if (!rest) {
+    reason = abort_.load() ? "aborted" : "the arm did not come to rest";
+    return std::nullopt;
+  }
+  const double deadline = driver_.now() + config_.motion.frame_timeout_s;
+  while (!abort_.load()) {
+    std::shared_ptr<const CameraFrame> frame = driver_.newestFrame();
+    if (frame && frame->stamp_s >= *rest) return frame;
+    if (driver_.now() >= deadline) break;
+    driver_.waitFor(kPollS);
+  }
+  reason = abort_.load() ? "aborted" : "no camera frame captured at rest within the frame timeout";
+  return std::nullopt;
+}
+
+void ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
+  ViewpointObservation v;
+  v.frame = frame;
+  v.at_viewpoint = true;
+  v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
+  if (sink_) sink_(v);
+}
+
+const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
+  const LocatedApple* best = nullptr;
+  double best_distance = config_.grasp.target_gate_m;
+  for (const LocatedApple& apple : frame.apples) {
+    const double d = (apple.position_world - target).norm();
+    if (d <= best_distance) {
+      best = &apple;
+      best_distance = d;
+    }
+  }
+  return best;
+}
+
+SkillOutcome ArmSkills::run(const ArmTask& task) {
+  task_id_ = task.id;
+  switch (task.kind) {
+    case SkillKind::kScan: return scan(task);
+    case SkillKind::kMoveAlong: return moveAlong(task);
+    case SkillKind::kApproachAndGrasp: return approachAndGrasp(task);
+    case SkillKind::kVerifyEmpty: return verifyEmpty(task);
+    case SkillKind::kPlace: return place(task);
+    case SkillKind::kRetreat: return retreat(task);
+    case SkillKind::kStop: {
+      driver_.holdPosition(currentJoints());
+      SkillOutcome o;
+      o.result = SkillResult::kSucceeded;
+      o.reason = "holding position";
+      return o;
+    }
+  }
+  return fail("unknown command kind");
+}
+
+SkillOutcome ArmSkills::scan(const ArmTask&) {
+  int observed = 0;
+  std::size_t apples = 0;
+  std::string skipped;
+  for (std::size_t i = 0; i < config_.scan_viewpoints.size(); ++i) {
+    const std::string what = "scan viewpoint " + std::to_string(i + 1) + "/" + std::to_string(config_.scan_viewpoints.size());
+    const Motion m = moveToJoints(config_.scan_viewpoints[i], what);
+    if (m.aborted) return aborted(m.reason);
+    if (!m.ok) {
+      // An unreachable viewpoint costs coverage, not the scan: the others may still see the apples.
+      skipped += (skipped.empty() ? "" : "; ") + m.reason;
+      continue;
+    }
+    std::string reason;
+    const std::optional<PerceivedFrame> frame = stillFrame(reason);
+    if (!frame) {
+      if (abort_.load()) return aborted(what + ": " + reason);
+      skipped += (skipped.empty() ? "" : "; ") + what + ": " + reason;
+      continue;
+    }
+    publishAtViewpoint(*frame);
+    ++observed;
+    apples += frame->apples.size();
+  }
+  if (observed == 0) return fail("no scan viewpoint could be observed: " + skipped);
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.reached_location = tcpNow();
+  o.reason = std::to_string(observed) + "/" + std::to_string(config_.scan_viewpoints.size()) + " viewpoints, " +
+             std::to_string(apples) + " apple observation(s)" + (skipped.empty() ? "" : "; skipped: " + skipped);
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
+  if (task.waypoints.empty()) return fail("MOVE_ALONG_WAYPOINTS needs at least one waypoint");
+  for (std::size_t i = 0; i < task.waypoints.size(); ++i) {
+    const Eigen::Isometry3d now = poses_.worldTTcp(currentJoints());
+    Eigen::Isometry3d goal = now;
+    goal.translation() = task.waypoints[i];
+    if (task.target) goal = lookAtPose(task.waypoints[i], *task.target, now.linear());
+    const std::string what = "waypoint " + std::to_string(i + 1) + "/" + std::to_string(task.waypoints.size()) + " " +
+                             fmt(task.waypoints[i]);
+    const Motion m = moveToPose(goal, what);
+    if (m.aborted) return aborted(m.reason);
+    if (!m.ok) return fail(m.reason);
+    std::string reason;
+    std::optional<PerceivedFrame> frame = stillFrame(reason);
+    if (!frame) {
+      if (abort_.load()) return aborted(what + ": " + reason);
+      // The coordinator still needs the green node of a waypoint reached; report it without apples.
+      PerceivedFrame empty;
+      empty.stamp_s = driver_.now();
+      empty.joints = currentJoints();
+      empty.world_T_camera = poses_.worldTCamera(empty.joints);
+      frame = empty;
+    }
+    publishAtViewpoint(*frame);
+  }
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.reached_location = tcpNow();
+  o.reason = "reached " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero()));
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
+  if (!task.target) return fail("APPROACH_AND_GRASP needs a target");
+  std::string reason;
+  std::optional<PerceivedFrame> frame = stillFrame(reason);
+  if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
+  const LocatedApple* seen = nearestTo(*frame, *task.target);
+  if (seen == nullptr) {
+    SkillOutcome o = fail("approach: no apple detected within " + std::to_string(config_.grasp.target_gate_m) +
+                          " m of the target " + fmt(*task.target) + " (" + std::to_string(frame->apples.size()) +
+                          " detection(s) in view)");
+    o.target_absent = true;
+    return o;
+  }
+  Eigen::Vector3d centre = seen->position_world;
+  double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m : seen->diameter_m);
+  // Approach along the camera's line of sight: the side of the apple the camera sees is free.
+  const Eigen::Vector3d axis = (centre - frame->world_T_camera.translation()).normalized();
+  Eigen::Matrix3d reference = poses_.worldTTcp(currentJoints()).linear();
+  for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
+    const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
+    const Motion m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
+    if (m.aborted) return aborted(m.reason);
+    if (!m.ok) return fail(m.reason);
+    reference = pre.linear();
+    if (iteration == config_.grasp.servo_iterations) break;
+    // Visual servo: re-localize the target on the live frame from here, re-aim while it moves.
+    const std::optional<PerceivedFrame> live = stillFrame(reason);
+    if (!live) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
+    const LocatedApple* again = nearestTo(*live, centre);
+    if (again == nullptr) {
+      SkillOutcome o = fail("approach: the target left the view at the pre-grasp pose (no detection within " +
+                            std::to_string(config_.grasp.target_gate_m) + " m of " + fmt(centre) + ")");
+      o.target_absent = true;
+      return o;
+    }
+    const double moved = (again->position_world - centre).norm();
+    centre = again->position_world;
+    if (task.target_diameter_m <= 0.0) radius = 0.5 * again->diameter_m;
+    if (moved < config_.grasp.servo_converged_m) break;
+  }
+  const Eigen::Isometry3d contact =
+      lookAtPose(centre - axis * (radius + config_.grasp.contact_offset_m), centre, reference);
+  const Motion touch = moveToPose(contact, "contact " + fmt(contact.translation()));
+  if (touch.aborted) return aborted(touch.reason);
+  if (!touch.ok) return fail(touch.reason);
+  driver_.setVacuum(true);
+  const double grip_deadline = driver_.now() + config_.grasp.grip_timeout_s;
+  bool holding = false;
+  while (!holding && driver_.now() < grip_deadline) {
+    if (abort_.load()) return aborted("approach: aborted while sealing");
+    const auto g = driver_.gripper();
+    holding = g && g->holding;
+    if (!holding) driver_.waitFor(kPollS);
+  }
+  if (!holding) {
+    driver_.setVacuum(false);
+    return fail("grasp: the cup did not seal within " + std::to_string(config_.grasp.grip_timeout_s) +
+                " s at " + fmt(contact.translation()) + " (apple centre " + fmt(centre) + ")");
+  }
+  const Eigen::Isometry3d back = lookAtPose(contact.translation() - axis * config_.grasp.pull_back_m, centre, reference);
+  const Motion pull = moveToPose(back, "pull back " + fmt(back.translation()));
+  if (pull.aborted) return aborted(pull.reason);
+  if (!pull.ok) return fail(pull.reason);
+  const auto g = driver_.gripper();
+  if (!(g && g->holding)) {
+    driver_.setVacuum(false);
+    return fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
+  }
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.holding_apple = true;
+  o.reached_location = tcpNow();
+  o.reason = "holding the apple at " + fmt(centre);
+  return o;
+}
+
+SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
+  if (!task.target) return fail("VERIFY_EMPTY needs a target");
+  std::string reason;
+  const std::optional<PerceivedFrame> frame = stillFrame(reason);
+  if (!frame) return abort_.load() ? aborted(reason) : fail("verify: " + reason);
+  const LocatedApple* seen = nearestTo(*frame, *task.target);
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.target_absent = seen == nullptr;
+  o.reason = seen == nullptr ? "no apple at " + fmt(*task.target)
+                             : "an apple is still at " + fmt(seen->position_world);
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+SkillOutcome ArmSkills::place(const ArmTask&) {
+  const core::JointVector6 left = currentJoints();
+  const Motion to_bin = moveToJoints(config_.bin_q, "to the bin");
+  if (to_bin.aborted) return aborted(to_bin.reason);
+  if (!to_bin.ok) return fail(to_bin.reason);
+  driver_.setVacuum(false);
+  const double deadline = driver_.now() + config_.grasp.grip_timeout_s;
+  bool released = false;
+  while (!released && driver_.now() < deadline) {
+    if (abort_.load()) return aborted("place: aborted while releasing");
+    const auto g = driver_.gripper();
+    released = g && !g->holding;
+    if (!released) driver_.waitFor(kPollS);
+  }
+  if (!released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
+                             " s after the vacuum was switched off");
+  // The coordinator expects the arm back at the node it left.
+  const Motion back = moveToJoints(left, "back from the bin");
+  if (back.aborted) return aborted(back.reason);
+  if (!back.ok) return fail(back.reason);
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.reached_location = tcpNow();
+  o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero()));
+  return o;
+}
+
+SkillOutcome ArmSkills::retreat(const ArmTask&) {
+  Eigen::Isometry3d goal = poses_.worldTTcp(currentJoints());
+  goal.translation() -= goal.linear().col(2) * config_.grasp.retreat_m;
+  const Motion m = moveToPose(goal, "retreat to " + fmt(goal.translation()));
+  if (m.aborted) return aborted(m.reason);
+  if (!m.ok) return fail(m.reason);
+  SkillOutcome o;
+  o.result = SkillResult::kSucceeded;
+  o.reached_location = tcpNow();
+  o.reason = "retreated " + std::to_string(config_.grasp.retreat_m) + " m";
+  if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
+  return o;
+}
+
+SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& proposal) {
+  task_id_ = task.id;
+  proposal = PathProposalResult{};
+  if (task.green_positions.empty() || task.green_positions.size() != task.green_ids.size()) {
+    proposal.reason = "the request names no green nodes (or ids and positions differ in length)";
+    return fail(proposal.reason);
+  }
+  const planning::HeuristicPositioning positioning(model_, world_T_root_, intrinsics_);
+  const planning::PositioningResult ranked =
+      positioning.rank(task.apple_position, task.green_positions, currentJoints(), {}, &checker_);
+  if (ranked.candidates.empty()) {
+    proposal.reason = "Heuristic Positioning found no viewpoint: " + ranked.reason;
+    return fail(proposal.reason);
+  }
+  std::string tried;
+  for (std::size_t c = 0; c < ranked.candidates.size(); ++c) {
+    const planning::PositioningCandidate& candidate = ranked.candidates[c];
+    const std::string what = "candidate " + std::to_string(c + 1);
+    const Motion m = moveToJoints(candidate.search_arm_joints, what);
+    if (m.aborted) return aborted(m.reason);
+    if (!m.ok) {
+      tried += (tried.empty() ? "" : "; ") + m.reason;
+      continue;
+    }
+    std::string reason;
+    const auto frame = stillRawFrame(reason);
+    if (!frame) {
+      if (abort_.load()) return aborted(reason);
+      tried += (tried.empty() ? "" : "; ") + what + ": " + reason;
+      continue;
+    }
+    const CameraFrame& f = **frame;
+    const cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
+    planning::DepthImage depth;
+    depth.width = filled.cols;
+    depth.height = filled.rows;
+    depth.data.assign(filled.begin<std::uint16_t>(), filled.end<std::uint16_t>());
+    const Eigen::Isometry3d world_T_camera = poses_.worldTCamera(f.joints);
+    const Eigen::Isometry3d camera_T_world = world_T_camera.inverse(Eigen::Isometry);
+    const planning::InImageRrtConnect planner(f.intrinsics, depth);
+    const Eigen::Vector3d green = camera_T_world * task.green_positions[candidate.green_index];
+    const Eigen::Vector3d blue = camera_T_world * task.apple_position;
+    // The apple itself is occupied in the depth image: aim just in front of its visible surface.
+    const double radius = positioning.config().node_radius_m;
+    const Eigen::Vector3d goal = blue - blue.normalized() * (radius + planner.config().clearance_m + 0.01);
+    const planning::InImagePlanResult plan = planner.plan(green, goal, static_cast<std::uint32_t>(task.id));
+    if (!plan.found) {
+      tried += (tried.empty() ? "" : "; ") + what + ": In-Image RRT-Connect: " + plan.reason;
+      continue;
+    }
+    proposal.found = true;
+    proposal.start_node_id = task.green_ids[candidate.green_index];
+    proposal.waypoints_world = planning::toWorld(plan.waypoints_camera, world_T_camera);
+    SkillOutcome o;
+    o.result = SkillResult::kSucceeded;
+    o.reached_location = tcpNow();
+    o.reason = "path of " + std::to_string(proposal.waypoints_world.size()) + " waypoint(s) from node " +
+               std::to_string(proposal.start_node_id) + " via " + what;
+    return o;
+  }
+  proposal.reason = "no candidate gave a path: " + tried;
+  return fail(proposal.reason);
+}
+
+}  // namespace coharvest::control

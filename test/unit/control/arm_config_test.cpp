@@ -1,0 +1,108 @@
+#include "coharvest/control/arm_config.hpp"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "coharvest/core/errors.hpp"
+
+namespace coharvest::control {
+namespace {
+
+const std::string kValid = R"(
+role: grasp
+driver: sim
+base_xyz: [-0.60, -0.36, 1.0]
+scan_viewpoints_deg:
+  - [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
+bin_q_deg: [-150, -100, 100, -90, -90, 0]
+detector: {model: models/yolo/apple.cfg, confidence: 0.3}
+motion: {velocity_scale: 0.4}
+grasp: {standoff_m: 0.1}
+)";
+
+std::string errorOf(const std::string& text) {
+  try {
+    (void)parseArmConfig(text, "arm.yaml");
+  } catch (const core::InputError& error) {
+    return error.what();
+  }
+  return "";
+}
+
+std::string replaced(const std::string& from, const std::string& to) {
+  std::string text = kValid;
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return text.replace(at, from.size(), to);
+}
+
+TEST(ArmConfigTest, ParsesEveryFieldOfAValidFile) {
+  const ArmConfig c = parseArmConfig(kValid, "arm.yaml");
+  EXPECT_EQ(c.role, ArmRole::kGrasp);
+  EXPECT_NEAR(c.world_T_base.translation().x(), -0.60, 1e-12);
+  ASSERT_EQ(c.scan_viewpoints.size(), 1U);
+  EXPECT_NEAR(c.scan_viewpoints[0][1], -113.6 * 3.14159265358979323846 / 180.0, 1e-12);  // degrees in the file
+  EXPECT_NEAR(c.detector.confidence, 0.3, 1e-12);
+  EXPECT_NEAR(c.motion.velocity_scale, 0.4, 1e-12);
+  EXPECT_NEAR(c.grasp.standoff_m, 0.1, 1e-12);
+  EXPECT_NEAR(c.grasp.target_gate_m, 0.08, 1e-12);  // default
+}
+
+TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
+  struct Case {
+    std::string text;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {replaced("role: grasp", "role: picker"), "'role'"},
+      {replaced("role: grasp\n", ""), "'role'"},
+      {replaced("driver: sim", "driver: ur_rtde"), "'driver'"},
+      {replaced("base_xyz: [-0.60, -0.36, 1.0]", "base_xyz: [-0.60, -0.36]"), "'base_xyz'"},
+      {replaced("base_xyz: [-0.60, -0.36, 1.0]\n", ""), "'base_xyz'"},
+      {replaced("  - [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]", "  - [-89.2, -113.6, 103.9]"),
+       "'scan_viewpoints_deg[0]'"},
+      {replaced("bin_q_deg: [-150, -100, 100, -90, -90, 0]", "bin_q_deg: [-150, -100, 100, -90, -90, 900]"),
+       "'bin_q_deg'"},
+      {replaced("confidence: 0.3", "confidence: 1.5"), "'detector.confidence'"},
+      {replaced("velocity_scale: 0.4", "velocity_scale: fast"), "'motion.velocity_scale'"},
+      {replaced("standoff_m: 0.1", "standof_m: 0.1"), "'grasp.standof_m'"},
+      {kValid + "colour: red\n", "'colour'"},
+  };
+  for (const Case& c : cases) {
+    const std::string message = errorOf(c.text);
+    EXPECT_NE(message.find("arm.yaml"), std::string::npos) << message;
+    EXPECT_NE(message.find(c.field), std::string::npos) << "expected " << c.field << " in: " << message;
+  }
+}
+
+TEST(ArmConfigTest, ShippedConfigsLoad) {
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  const ArmConfig grasp = loadArmConfig(dir / "grasp_arm.yaml");
+  EXPECT_EQ(grasp.role, ArmRole::kGrasp);
+  const ArmConfig search = loadArmConfig(dir / "search_arm.yaml");
+  EXPECT_EQ(search.role, ArmRole::kSearch);
+  EXPECT_GE(grasp.scan_viewpoints.size(), 2U);
+  EXPECT_GE(search.scan_viewpoints.size(), 2U);
+}
+
+TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {
+  ArmConfig c = parseArmConfig(replaced("role: grasp", "role: search"), "arm.yaml");
+  applyScene(c, std::filesystem::path(COHARVEST_SOURCE_DIR) / "sim" / "scenes" / "paper_two_apples.yaml");
+  EXPECT_NEAR(c.world_T_base.translation().x(), -1.56, 1e-12);
+  EXPECT_NEAR(c.world_T_base.translation().y(), 0.36, 1e-12);
+  EXPECT_NEAR(c.initial_q[0], 101.2 * 3.14159265358979323846 / 180.0, 1e-12);
+}
+
+TEST(ArmConfigTest, MissingFilesAreNamed) {
+  try {
+    (void)loadArmConfig("/nonexistent/arm.yaml");
+    FAIL();
+  } catch (const core::InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("/nonexistent/arm.yaml"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace coharvest::control

@@ -1,0 +1,220 @@
+#include "coharvest/control/arm_skills.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "coharvest/core/resource_paths.hpp"
+#include "fake_arm_driver.hpp"
+
+namespace coharvest::control {
+namespace {
+
+using testing::FakeArmDriver;
+using testing::FakeFramePerception;
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+core::JointVector6 deg(double a, double b, double c, double d, double e, double f) {
+  core::JointVector6 q;
+  q << a, b, c, d, e, f;
+  return q * kDeg;
+}
+
+// The Grasp arm of sim/scenes/paper_two_apples.yaml and its apple A.
+const Eigen::Vector3d kAppleA(-0.22, -0.15, 1.40);
+
+ArmConfig graspConfig() {
+  ArmConfig c;
+  c.source = "test";
+  c.role = ArmRole::kGrasp;
+  c.world_T_base = Eigen::Isometry3d::Identity();
+  c.world_T_base.translation() = Eigen::Vector3d(-0.60, -0.36, 1.0);
+  c.initial_q = deg(-89.2, -113.6, 103.9, 9.7, -179.2, -90.0);
+  c.scan_viewpoints = {deg(-80.0, -113.6, 103.9, 9.7, -179.2, -90.0), deg(-98.0, -113.6, 103.9, 9.7, -179.2, -90.0)};
+  c.bin_q = deg(65.0, -50.0, 115.0, -155.0, -90.0, 0.0);
+  return c;
+}
+
+struct Rig {
+  explicit Rig(ArmConfig config_in = graspConfig())
+      : config(std::move(config_in)),
+        model(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"))),
+        driver(config.initial_q),
+        perception(CameraPoseModel(model, config.world_T_base)),
+        source(driver, perception),
+        skills(driver, source, model, config, core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0},
+               [this](const ViewpointObservation& v) { observations.push_back(v); }) {}
+
+  ArmConfig config;
+  core::RobotModel model;
+  FakeArmDriver driver;
+  FakeFramePerception perception;
+  SynchronousPerception source;
+  std::vector<ViewpointObservation> observations;
+  ArmSkills skills;
+};
+
+TEST(ArmSkillsTest, ScanVisitsEveryViewpointAndPublishesItsObservationsAtRest) {
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  ArmTask task{1, SkillKind::kScan, {}, std::nullopt, 0.0};
+  const SkillOutcome outcome = rig.skills.run(task);
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_EQ(rig.observations.size(), rig.config.scan_viewpoints.size());
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  for (std::size_t i = 0; i < rig.observations.size(); ++i) {
+    const ViewpointObservation& v = rig.observations[i];
+    EXPECT_TRUE(v.at_viewpoint);
+    // The frame was captured at the viewpoint, at rest, and the green node is the TCP there.
+    EXPECT_LT((v.frame.joints - rig.config.scan_viewpoints[i]).cwiseAbs().maxCoeff(), 0.02);
+    EXPECT_LT((v.viewpoint_position - poses.worldTTcp(rig.config.scan_viewpoints[i]).translation()).norm(), 0.01);
+    ASSERT_EQ(v.frame.apples.size(), 1U);
+  }
+  ASSERT_TRUE(outcome.reached_location.has_value());
+  EXPECT_LT((*outcome.reached_location - poses.worldTTcp(rig.config.scan_viewpoints.back()).translation()).norm(), 0.01);
+  EXPECT_EQ(rig.driver.trajectories.size(), 2U);
+}
+
+TEST(ArmSkillsTest, MoveToAnUnreachableWaypointFailsWithoutSendingATrajectory) {
+  Rig rig;
+  ArmTask task{2, SkillKind::kMoveAlong, {Eigen::Vector3d(2.0, 2.0, 1.0)}, kAppleA, 0.08};
+  const SkillOutcome outcome = rig.skills.run(task);
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_NE(outcome.reason.find("waypoint 1/1"), std::string::npos) << outcome.reason;
+  EXPECT_TRUE(rig.driver.trajectories.empty());
+  EXPECT_TRUE(rig.observations.empty());
+}
+
+TEST(ArmSkillsTest, MoveIntoTheGroundFailsWithoutSendingATrajectory) {
+  ArmConfig config = graspConfig();
+  config.world_T_base.translation().z() = 0.15;  // an arm on the ground: the waypoint lies below it
+  Rig rig(config);
+  const Eigen::Vector3d below(-0.2, -0.36, -0.10);
+  ArmTask task{3, SkillKind::kMoveAlong, {below}, Eigen::Vector3d(-0.2, -0.36, -0.5), 0.0};
+  const SkillOutcome outcome = rig.skills.run(task);
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_FALSE(outcome.reason.empty());
+  EXPECT_TRUE(rig.driver.trajectories.empty());
+}
+
+TEST(ArmSkillsTest, MoveAlongPublishesEachWaypointAsAViewpointEvenWithoutApples) {
+  Rig rig;
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Vector3d start = poses.worldTTcp(rig.config.initial_q).translation();
+  const Eigen::Vector3d w1 = start + Eigen::Vector3d(0.03, 0.0, 0.03);
+  const Eigen::Vector3d w2 = start + Eigen::Vector3d(0.06, 0.02, 0.05);
+  ArmTask task{4, SkillKind::kMoveAlong, {w1, w2}, kAppleA, 0.08};
+  const SkillOutcome outcome = rig.skills.run(task);
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_EQ(rig.observations.size(), 2U);
+  EXPECT_LT((rig.observations[0].viewpoint_position - w1).norm(), 0.01);
+  EXPECT_LT((rig.observations[1].viewpoint_position - w2).norm(), 0.01);
+  EXPECT_TRUE(rig.observations[1].frame.apples.empty());
+  ASSERT_TRUE(outcome.reached_location.has_value());
+  EXPECT_LT((*outcome.reached_location - w2).norm(), 0.01);
+  // The camera looks at the target from the last waypoint.
+  const Eigen::Isometry3d tcp = poses.worldTTcp(rig.driver.joints()->position);
+  EXPECT_GT(tcp.linear().col(2).dot((kAppleA - w2).normalized()), 0.999);
+}
+
+TEST(ArmSkillsTest, ApproachFailsWithTargetAbsentWhenNoDetectionIsNear) {
+  Rig rig;
+  rig.perception.apples = {kAppleA + Eigen::Vector3d(0.0, 0.3, 0.0)};
+  ArmTask task{5, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  const SkillOutcome outcome = rig.skills.run(task);
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_TRUE(outcome.target_absent);
+  EXPECT_TRUE(rig.driver.trajectories.empty());
+  EXPECT_TRUE(rig.driver.vacuum_commands.empty());
+}
+
+TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
+  Rig rig;
+  rig.perception.apples = {kAppleA + Eigen::Vector3d(0.01, 0.0, 0.0)};  // the live detection refines the target
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Vector3d centre = rig.perception.apples.front();
+  double seal_distance = -1.0;
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+    const Eigen::Vector3d to_centre = centre - tcp.translation();
+    seal_distance = std::abs(to_centre.norm() - 0.04);
+    const double angle = std::acos(std::clamp(tcp.linear().col(2).dot(to_centre.normalized()), -1.0, 1.0));
+    return seal_distance <= 0.012 && angle <= 0.35;
+  };
+  ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  const SkillOutcome outcome = rig.skills.run(task);
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_LE(seal_distance, 0.012);
+  // Pulled back along the approach axis, away from the apple.
+  const Eigen::Vector3d tcp = poses.worldTTcp(rig.driver.joints()->position).translation();
+  EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
+}
+
+TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [](const core::JointVector6&) { return false; };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{7, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_FALSE(outcome.holding_apple);
+  EXPECT_NE(outcome.reason.find("seal"), std::string::npos) << outcome.reason;
+  ASSERT_FALSE(rig.driver.vacuum_commands.empty());
+  EXPECT_FALSE(rig.driver.vacuum_commands.back());  // vacuum off again
+}
+
+TEST(ArmSkillsTest, VerifyEmptyReportsWhetherTheTargetIsStillThere) {
+  Rig rig;
+  EXPECT_TRUE(rig.skills.run(ArmTask{8, SkillKind::kVerifyEmpty, {}, kAppleA, 0.08}).target_absent);
+  rig.perception.apples = {kAppleA + Eigen::Vector3d(0.02, 0.0, 0.0)};
+  const SkillOutcome present = rig.skills.run(ArmTask{9, SkillKind::kVerifyEmpty, {}, kAppleA, 0.08});
+  EXPECT_TRUE(present.succeeded());
+  EXPECT_FALSE(present.target_absent);
+}
+
+TEST(ArmSkillsTest, PlaceReleasesOverTheBinAndReturnsToThePoseItLeft) {
+  Rig rig;
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{10, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+  EXPECT_EQ(rig.driver.trajectories.size(), 2U);
+  EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
+}
+
+TEST(ArmSkillsTest, RetreatBacksAwayAlongTheToolAxis) {
+  Rig rig;
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Isometry3d before = poses.worldTTcp(rig.config.initial_q);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{11, SkillKind::kRetreat, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  const Eigen::Vector3d moved = poses.worldTTcp(rig.driver.joints()->position).translation() - before.translation();
+  EXPECT_NEAR(moved.dot(-before.linear().col(2)), rig.config.grasp.retreat_m, 0.01);
+}
+
+TEST(ArmSkillsTest, AbortStopsTheArmMidMoveAndEndsAborted) {
+  Rig rig;
+  rig.driver.on_wait = [&](double t) {
+    if (t > 0.3) rig.skills.requestAbort();
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{12, SkillKind::kScan, {}, std::nullopt, 0.0});
+  EXPECT_EQ(outcome.result, SkillResult::kAborted);
+  EXPECT_GE(rig.driver.holds, 1);
+  // Stopped where it was: short of the first viewpoint.
+  EXPECT_GT((rig.driver.joints()->position - rig.config.scan_viewpoints[0]).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_TRUE(rig.observations.empty());
+}
+
+TEST(ArmSkillsTest, LookAtPosePointsTheCupAxisAtTheTarget) {
+  const Eigen::Vector3d p(0.1, 0.2, 0.3);
+  const Eigen::Vector3d target(0.5, -0.1, 0.9);
+  const Eigen::Isometry3d pose = ArmSkills::lookAtPose(p, target, Eigen::Matrix3d::Identity());
+  EXPECT_GT(pose.linear().col(2).dot((target - p).normalized()), 1.0 - 1e-12);
+  EXPECT_NEAR((pose.linear().transpose() * pose.linear() - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(pose.linear().determinant(), 1.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace coharvest::control

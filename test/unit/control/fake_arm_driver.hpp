@@ -1,0 +1,135 @@
+#pragma once
+
+// Test doubles of the arm process's core: an arm whose clock only moves when the skill waits,
+// whose joints follow the trajectories it is sent, a camera that captures at 30 Hz of that
+// clock, a vacuum cup that seals near a known apple, and a perception that "sees" the apples
+// the test places.
+
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+#include "coharvest/control/arm_driver.hpp"
+#include "coharvest/control/frame_perception.hpp"
+
+namespace coharvest::control::testing {
+
+class FakeArmDriver : public ArmDriver {
+ public:
+  explicit FakeArmDriver(const core::JointVector6& q0) : q_(q0) {}
+
+  std::optional<JointReading> joints() const override {
+    JointReading r;
+    r.stamp_s = now_;
+    r.position = q_;
+    r.velocity = v_;
+    r.velocity_known = true;
+    return r;
+  }
+  std::shared_ptr<const CameraFrame> newestFrame() const override {
+    std::lock_guard<std::mutex> lock(frame_mutex_);  // an inference thread may read it
+    return frame_;
+  }
+  std::optional<GripperReading> gripper() const override { return GripperReading{now_, vacuum_, holding_}; }
+
+  void executeTrajectory(const planning::JointTrajectory& trajectory, std::uint64_t) override {
+    trajectories.push_back(trajectory);
+    active_ = trajectory;
+    start_ = now_;
+  }
+  void holdPosition(const core::JointVector6& q) override {
+    ++holds;
+    active_.reset();
+    q_ = q;
+    v_.setZero();
+  }
+  void setVacuum(bool on) override {
+    vacuum_ = on;
+    vacuum_commands.push_back(on);
+    if (!on) {
+      holding_ = false;
+    } else if (seals && seals(q_)) {
+      holding_ = true;
+    }
+  }
+  double now() const override { return now_; }
+  void waitFor(double seconds) override {
+    now_ += seconds;
+    if (active_) {
+      const double t = now_ - start_;
+      const planning::JointTrajectorySample s = active_->sample(t);
+      q_ = s.position;
+      v_ = s.velocity;
+      if (t >= active_->duration()) {
+        v_.setZero();
+        active_.reset();
+      }
+    }
+    if (now_ >= next_frame_) {
+      auto frame = std::make_shared<CameraFrame>();
+      frame->stamp_s = now_;
+      frame->sequence = ++sequence_;
+      frame->joints = q_;
+      frame->intrinsics = core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0};
+      {
+        std::lock_guard<std::mutex> lock(frame_mutex_);
+        frame_ = frame;
+      }
+      next_frame_ = now_ + 1.0 / 30.0;
+    }
+    if (on_wait) on_wait(now_);
+  }
+
+  std::vector<planning::JointTrajectory> trajectories;
+  std::vector<bool> vacuum_commands;
+  int holds = 0;
+  /// Decides whether vacuum on at joints q seals an apple.
+  std::function<bool(const core::JointVector6&)> seals;
+  /// Called after every wait with the new time (e.g. to request an abort mid-command).
+  std::function<void(double)> on_wait;
+
+ private:
+  double now_ = 0.0;
+  core::JointVector6 q_;
+  core::JointVector6 v_ = core::JointVector6::Zero();
+  std::optional<planning::JointTrajectory> active_;
+  double start_ = 0.0;
+  bool vacuum_ = false;
+  bool holding_ = false;
+  mutable std::mutex frame_mutex_;
+  std::shared_ptr<const CameraFrame> frame_;
+  double next_frame_ = 0.0;
+  std::uint64_t sequence_ = 0;
+};
+
+/// Sees exactly the apples the test lists, wherever the camera points.
+class FakeFramePerception : public FramePerception {
+ public:
+  explicit FakeFramePerception(CameraPoseModel poses) : poses_(std::move(poses)) {}
+  PerceivedFrame perceive(const CameraFrame& frame) override {
+    ++calls;
+    PerceivedFrame out;
+    out.stamp_s = frame.stamp_s;
+    out.sequence = frame.sequence;
+    out.joints = frame.joints;
+    out.world_T_camera = poses_.worldTCamera(frame.joints);
+    for (const Eigen::Vector3d& p : apples) {
+      LocatedApple a;
+      a.position_world = p;
+      a.diameter_m = 0.08;
+      a.confidence = 0.9;
+      a.method = perception::LocalizationMethod::kDepth;
+      out.apples.push_back(a);
+    }
+    return out;
+  }
+  std::vector<Eigen::Vector3d> apples;
+  int calls = 0;
+
+ private:
+  CameraPoseModel poses_;
+};
+
+}  // namespace coharvest::control::testing
