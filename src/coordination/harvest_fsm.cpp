@@ -30,6 +30,7 @@ using E = ArmEvent;
 // state, event and guard match fires. An event without a matching row is ignored.
 const std::vector<Transition<GraspState>>& graspTable() {
   static const std::vector<Transition<GraspState>> table{
+      {G::kIdle, E::kStart, Guard::kGraspArmHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
       {G::kIdle, E::kStart, Guard::kAlways, G::kScanning, Action::kSendScan},
       {G::kScanning, E::kCommandSucceeded, Guard::kAlways, G::kSelectingTarget, Action::kNone},
       {G::kScanning, E::kCommandFailed, Guard::kRetryLeft, G::kScanning, Action::kSendScan},
@@ -64,7 +65,14 @@ const std::vector<Transition<GraspState>>& graspTable() {
       {G::kRecovering, E::kCommandSucceeded, Guard::kAlways, G::kSelectingTarget, Action::kNone},
       {G::kRecovering, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kRecovering, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
+      // An apple in the cup goes to the bin before anything else: never pick it twice.
+      {G::kPlacingHeld, E::kCommandSucceeded, Guard::kNoApplesKnown, G::kScanning, Action::kSendScan},
+      {G::kPlacingHeld, E::kCommandSucceeded, Guard::kOtherwise, G::kRecovering, Action::kRecordHeldAndMoveToLastNode},
+      {G::kPlacingHeld, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
+      {G::kPlacingHeld, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
+      {G::kOffline, E::kArmOnline, Guard::kGraspArmHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
       {G::kOffline, E::kArmOnline, Guard::kAlways, G::kRecovering, Action::kSendMoveToLastNode},
+      {G::kEmergencyStopped, E::kResume, Guard::kGraspArmHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
       {G::kEmergencyStopped, E::kResume, Guard::kAlways, G::kRecovering, Action::kSendMoveToLastNode},
       {std::nullopt, E::kArmOffline, Guard::kAlways, G::kOffline, Action::kFailActive},
       {std::nullopt, E::kEmergencyStop, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
@@ -129,6 +137,8 @@ std::string_view toString(GraspState state) {
       return "waiting_for_work";
     case G::kRecovering:
       return "recovering";
+    case G::kPlacingHeld:
+      return "placing_held";
     case G::kOffline:
       return "offline";
     case G::kEmergencyStopped:
@@ -228,8 +238,10 @@ HarvestCoordinator::HarvestCoordinator(HarvestJournal& journal, CoordinatorConfi
   config_.validate();
 }
 
-std::vector<CommandRequest> HarvestCoordinator::start(const Eigen::Vector3d& grasp_arm_location, double now_s) {
+std::vector<CommandRequest> HarvestCoordinator::start(const Eigen::Vector3d& grasp_arm_location, double now_s,
+                                                      bool grasp_arm_holding) {
   std::vector<CommandRequest> out;
+  grasp_arm_holding_ = grasp_arm_holding;
   // Where the Grasp arm stands is the graph's first green node (a restart reuses its last one).
   const bool resumed = journal_.recovery().records_replayed > 0 && journal_.graph().graspArmNode() != kNoNode;
   if (!resumed) {
@@ -237,8 +249,13 @@ std::vector<CommandRequest> HarvestCoordinator::start(const Eigen::Vector3d& gra
   }
   if (resumed) {
     // A restart: the graph and progress are back, the arms' positions and commands are not.
-    enterGrasp(G::kRecovering, now_s);
-    act(ArmRole::kGrasp, Action::kSendMoveToLastNode, nullptr, now_s, out);
+    if (grasp_arm_holding_) {
+      enterGrasp(G::kPlacingHeld, now_s);
+      act(ArmRole::kGrasp, Action::kSendPlaceHeld, nullptr, now_s, out);
+    } else {
+      enterGrasp(G::kRecovering, now_s);
+      act(ArmRole::kGrasp, Action::kSendMoveToLastNode, nullptr, now_s, out);
+    }
     enterSearch(S::kSelectingBlue, now_s);
     dispatchSearch(E::kEnter, nullptr, now_s, out);
     return out;
@@ -312,9 +329,10 @@ std::vector<CommandRequest> HarvestCoordinator::onArmOffline(ArmRole arm, double
   return out;
 }
 
-std::vector<CommandRequest> HarvestCoordinator::onArmOnline(ArmRole arm, double now_s) {
+std::vector<CommandRequest> HarvestCoordinator::onArmOnline(ArmRole arm, double now_s, bool grasp_arm_holding) {
   std::vector<CommandRequest> out;
   if (arm == ArmRole::kGrasp) {
+    grasp_arm_holding_ = grasp_arm_holding;
     dispatchGrasp(E::kArmOnline, nullptr, now_s, out);
   } else {
     dispatchSearch(E::kArmOnline, nullptr, now_s, out);
@@ -329,8 +347,9 @@ std::vector<CommandRequest> HarvestCoordinator::onEmergencyStop(double now_s) {
   return out;
 }
 
-std::vector<CommandRequest> HarvestCoordinator::onResume(double now_s) {
+std::vector<CommandRequest> HarvestCoordinator::onResume(double now_s, bool grasp_arm_holding) {
   std::vector<CommandRequest> out;
+  grasp_arm_holding_ = grasp_arm_holding;
   dispatchGrasp(E::kResume, nullptr, now_s, out);
   dispatchSearch(E::kResume, nullptr, now_s, out);
   return out;
@@ -432,6 +451,13 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
       const std::vector<NodeId> lone = journal_.graph().loneNodes();
       return std::find(lone.begin(), lone.end(), connect_target_) != lone.end();
     }
+    case Guard::kGraspArmHolding:
+      return arm == ArmRole::kGrasp && grasp_arm_holding_;
+    case Guard::kNoApplesKnown: {
+      const std::vector<planning::GraphNode>& nodes = journal_.graph().nodes();
+      return std::none_of(nodes.begin(), nodes.end(),
+                          [](const planning::GraphNode& n) { return n.type == planning::NodeType::kApple; });
+    }
   }
   return false;
 }
@@ -493,6 +519,24 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
       request.kind = CommandKind::kPlace;
       send(request, now_s, out);
       return;
+    case Action::kSendPlaceHeld: {
+      // The apple in the cup is the last one the arm was sent to grasp; one already recorded
+      // in the bin cannot be in the cup as well, so then it is placed without a record.
+      const NodeId held = journal_.progress().grasp_target;
+      target_ = held != kNoNode && journal_.progress().picked.count(held) == 0U ? held : kNoNode;
+      target_path_.clear();
+      grasp_arm_holding_ = false;  // used up: a later re-sync reports the cup afresh
+      request.kind = CommandKind::kPlace;
+      request.target = target_;
+      send(request, now_s, out);
+      return;
+    }
+    case Action::kRecordHeldAndMoveToLastNode:
+      if (target_ != kNoNode) {
+        journal_.applePicked(target_, now_s);
+      }
+      act(arm, Action::kSendMoveToLastNode, report, now_s, out);
+      return;
     case Action::kMarkEmptyAndPlace: {
       const NodeId from = viewpoint();
       journal_.verifiedEmpty(target_, from != kNoNode && graph.node(from).colour == NodeColour::kGreen ? from : kNoNode,
@@ -511,7 +555,9 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
       return;
     }
     case Action::kRecordPicked:
-      journal_.applePicked(target_, now_s);
+      if (target_ != kNoNode) {
+        journal_.applePicked(target_, now_s);
+      }
       target_ = kNoNode;
       target_path_.clear();
       return;

@@ -122,6 +122,13 @@ std::string oneWord(std::string text) {
   return text.empty() ? std::string("_") : text;
 }
 
+// The journal names command kinds by the coordinator's words (toString(CommandKind)).
+void noteGraspTarget(HarvestProgress& progress, ArmRole arm, std::string_view command, NodeId target) {
+  if (arm == ArmRole::kGrasp && command == "approach_and_grasp" && target != planning::kNoNode) {
+    progress.grasp_target = target;
+  }
+}
+
 }  // namespace
 
 std::string_view toString(ArmRole role) { return role == ArmRole::kGrasp ? "grasp" : "search"; }
@@ -199,15 +206,16 @@ void HarvestJournal::apply(const JournalRecord& record) {
     progress_.abandoned[apple] = fields.rest();
   } else if (kind == "cmd") {
     const std::uint64_t id = fields.unsignedInteger();
-    (void)parseRole(fields.word());
-    (void)fields.word();  // kind
-    (void)fields.id();    // target
+    const ArmRole role = parseRole(fields.word());
+    const std::string command(fields.word());
+    const NodeId target = fields.id();
     progress_.last_time_s = fields.number();
     fields.end();
     if (id <= progress_.last_command_id) {
       throw std::invalid_argument("command id " + std::to_string(id) + " reused");
     }
     progress_.last_command_id = id;
+    noteGraspTarget(progress_, role, command, target);
   } else if (kind == "fsm") {
     const ArmRole role = parseRole(fields.word());
     const std::string state(fields.word());
@@ -330,6 +338,7 @@ std::uint64_t HarvestJournal::commandIssued(ArmRole arm, const std::string& kind
   record(payload);
   progress_.last_command_id = id;
   progress_.last_time_s = time_s;
+  noteGraspTarget(progress_, arm, oneWord(kind), target);
   return id;
 }
 

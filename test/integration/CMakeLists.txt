@@ -2,3 +2,6 @@
 add_subdirectory(transport)
 add_subdirectory(sim)
 add_subdirectory(arm)
+add_subdirectory(coordinator)
+add_subdirectory(launch)
+add_subdirectory(hil)

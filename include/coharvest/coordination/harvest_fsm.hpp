@@ -28,6 +28,9 @@ enum class GraspState : std::uint8_t {
   kPlacing,
   kWaitingForWork,
   kRecovering,
+  /// After a restart or re-sync the Grasp arm reported an apple in its cup: it goes to the bin
+  /// before anything else, so that apple is never picked again.
+  kPlacingHeld,
   kOffline,
   kEmergencyStopped,
   kFinished,
@@ -130,7 +133,10 @@ class HarvestCoordinator {
   /// Starts both arms; `grasp_arm_location` (world, the Grasp arm's TCP now) becomes the first
   /// green node. After a restart from a non-empty journal it resumes instead: the Grasp arm
   /// first returns to its last green node, since the journal cannot know where it stopped.
-  [[nodiscard]] std::vector<CommandRequest> start(const Eigen::Vector3d& grasp_arm_location, double now_s);
+  /// `grasp_arm_holding` (ArmStatus.holding_apple): an apple is in its cup, so it is placed
+  /// first and recorded as the journal's last approach target (HarvestProgress::grasp_target).
+  [[nodiscard]] std::vector<CommandRequest> start(const Eigen::Vector3d& grasp_arm_location, double now_s,
+                                                  bool grasp_arm_holding = false);
   /// The Grasp arm reached a viewpoint or waypoint (a free move, checked by its planner): a
   /// green node. Arms report this as they go, before the observations made there.
   void onGraspArmMoved(const Eigen::Vector3d& location_world, double now_s);
@@ -148,9 +154,10 @@ class HarvestCoordinator {
                                                            const std::vector<Eigen::Vector3d>& waypoints_world,
                                                            double now_s);
   [[nodiscard]] std::vector<CommandRequest> onArmOffline(ArmRole arm, double now_s);
-  [[nodiscard]] std::vector<CommandRequest> onArmOnline(ArmRole arm, double now_s);
+  /// `grasp_arm_holding`: as for start(); only read for the Grasp arm.
+  [[nodiscard]] std::vector<CommandRequest> onArmOnline(ArmRole arm, double now_s, bool grasp_arm_holding = false);
   [[nodiscard]] std::vector<CommandRequest> onEmergencyStop(double now_s);
-  [[nodiscard]] std::vector<CommandRequest> onResume(double now_s);
+  [[nodiscard]] std::vector<CommandRequest> onResume(double now_s, bool grasp_arm_holding = false);
   /// Checks command deadlines; call it regularly.
   [[nodiscard]] std::vector<CommandRequest> tick(double now_s);
 
@@ -172,6 +179,8 @@ class HarvestCoordinator {
     kTargetAbsent,
     kHasLoneBlue,
     kBlueStillLone,
+    kGraspArmHolding,
+    kNoApplesKnown,
     kOtherwise
   };
   enum class Action : std::uint8_t {
@@ -182,6 +191,8 @@ class HarvestCoordinator {
     kSendApproach,
     kSendVerify,
     kSendPlace,
+    kSendPlaceHeld,
+    kRecordHeldAndMoveToLastNode,
     kMarkEmptyAndPlace,
     kMarkEmpty,
     kRecordPicked,
@@ -220,6 +231,8 @@ class HarvestCoordinator {
   std::vector<planning::NodeId> target_path_;
   planning::NodeId connect_target_ = planning::kNoNode;
   int scan_attempts_ = 0;
+  /// What the process wrapper last said about the Grasp arm's cup (start/online/resume).
+  bool grasp_arm_holding_ = false;
   std::map<planning::NodeId, int> pick_failures_;
   std::map<planning::NodeId, int> connect_failures_;
   std::map<planning::NodeId, bool> unconnectable_;

@@ -26,6 +26,9 @@ struct HarvestProgress {
   std::map<planning::NodeId, std::string> abandoned;  ///< apple node -> why it cannot be picked
   std::uint64_t last_command_id = 0;                  ///< command ids are never reused
   std::map<ArmRole, std::string> fsm_state;           ///< last recorded state per arm
+  /// Target of the Grasp arm's latest approach_and_grasp command: the apple in its cup when it
+  /// reports holding one after a crash (kNoNode before the first approach).
+  planning::NodeId grasp_target = planning::kNoNode;
   double last_time_s = 0.0;                           ///< latest time stamp recorded
 };
 

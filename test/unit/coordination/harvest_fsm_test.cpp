@@ -104,6 +104,16 @@ class HarvestFsmTest : public ::testing::Test {
     ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
     answer(ArmRole::kGrasp, ok());
   }
+  // Drives the Grasp arm to apple A (node 1) and lets the approach succeed: A is in the cup.
+  void graspAppleA() {
+    startAndScan();
+    answer(ArmRole::kSearch, ok());
+    answer(ArmRole::kGrasp, ok());
+    answer(ArmRole::kGrasp, ok());
+    ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kApproachAndGrasp);
+    answer(ArmRole::kGrasp, ok());
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kVerifying);
+  }
   // Start, Grasp arm sees A during its scan, Search arm sees B; both scans end.
   void startAndScan() {
     arms_.receive(coordinator_->start(kGraspHome, now_));
@@ -295,6 +305,101 @@ TEST_F(HarvestFsmTest, ARestartedCoordinatorResumesWithoutRepeatingAPick) {
   EXPECT_NE(coordinator_->currentTarget(), 1U);
   EXPECT_EQ(coordinator_->searchState(), SearchState::kConnecting);
   EXPECT_EQ(arms_.lastFor(ArmRole::kSearch).target, 2U);
+}
+
+std::size_t approachesTo(const std::vector<CommandRequest>& commands, std::size_t from, NodeId target) {
+  std::size_t count = 0;
+  for (std::size_t i = from; i < commands.size(); ++i) {
+    count += commands[i].kind == CommandKind::kApproachAndGrasp && commands[i].target == target ? 1U : 0U;
+  }
+  return count;
+}
+
+TEST_F(HarvestFsmTest, ARestartWithAnAppleInTheCupPlacesItAndNeverPicksItAgain) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  open();  // kill -9 mid-verify: the journal knows which apple was being grasped
+  EXPECT_EQ(journal_->progress().grasp_target, 1U);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U);
+  const std::size_t before = arms_.grasp.size();
+  arms_.receive(coordinator_->start(Eigen::Vector3d(1.0, 1.0, 1.0), now_, /*grasp_arm_holding=*/true));
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace) << "the apple goes to the bin before anything else";
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U) << "the held apple is recorded as picked";
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kRecovering);
+  EXPECT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kMoveAlong);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_NE(coordinator_->currentTarget(), 1U);
+  EXPECT_EQ(approachesTo(arms_.grasp, before, 1), 0U) << "apple A must never be approached again";
+
+  open();  // and a second restart still knows it is in the bin
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U);
+}
+
+TEST_F(HarvestFsmTest, AGraspArmThatComesBackHoldingAnApplePlacesItFirst) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  const std::size_t before = arms_.grasp.size();
+  arms_.receive(coordinator_->onArmOffline(ArmRole::kGrasp, now_));
+  arms_.receive(coordinator_->onArmOnline(ArmRole::kGrasp, now_, /*grasp_arm_holding=*/true));
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U);
+  answer(ArmRole::kGrasp, ok());  // back at the last green node
+  EXPECT_EQ(approachesTo(arms_.grasp, before, 1), 0U);
+}
+
+TEST_F(HarvestFsmTest, AnEmptyCupAfterReSyncRetriesTheApple) {
+  // The arm died before the vacuum held: apple A is still on the tree and still a target.
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  arms_.receive(coordinator_->onArmOffline(ArmRole::kGrasp, now_));
+  arms_.receive(coordinator_->onArmOnline(ArmRole::kGrasp, now_, /*grasp_arm_holding=*/false));
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kRecovering);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U);
+}
+
+TEST_F(HarvestFsmTest, ResumingFromAnEmergencyStopWithAnAppleInTheCupPlacesIt) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  arms_.receive(coordinator_->onEmergencyStop(now_));
+  arms_.receive(coordinator_->onResume(now_, /*grasp_arm_holding=*/true));
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U);
+}
+
+TEST_F(HarvestFsmTest, AHeldAppleThatCannotBePlacedWaitsForAPerson) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  open();
+  arms_.receive(coordinator_->start(kGraspHome, now_, true));
+  answer(ArmRole::kGrasp, failed("bin unreachable"));
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U) << "not in the bin: not recorded";
+}
+
+TEST_F(HarvestFsmTest, AFreshRunWithAnAppleInTheCupPlacesItThenScans) {
+  arms_.receive(coordinator_->start(kGraspHome, now_, true));
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_EQ(activeKind(ArmRole::kSearch), CommandKind::kScan) << "the Search arm need not wait";
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kScanning);
+  EXPECT_TRUE(journal_->progress().picked.empty()) << "no journal: nothing known to record";
+}
+
+TEST_F(HarvestFsmTest, AHeldAppleAlreadyRecordedInTheBinIsNotRecordedTwice) {
+  startAndScan();
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kGrasp, ok());
+  answer(ArmRole::kGrasp, ok());
+  pickCurrentTarget();
+  ASSERT_EQ(journal_->progress().picked.count(1), 1U);
+  open();
+  // A stale holding flag (or a second apple sucked up on the way out): placed, no record.
+  arms_.receive(coordinator_->start(kGraspHome, now_, true));
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).target, kNoNode);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kRecovering);
 }
 
 TEST_F(HarvestFsmTest, ABlueNodeWithoutAFreePathIsGivenUp) {

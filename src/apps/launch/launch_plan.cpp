@@ -1,0 +1,83 @@
+#include "launch_plan.hpp"
+
+#include <sstream>
+
+#include "coharvest/core/errors.hpp"
+
+namespace coharvest::apps::launch {
+
+namespace {
+
+std::string number(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
+std::filesystem::path binary(const LaunchOptions& options, const std::string& name) {
+  const std::filesystem::path path = options.bin_dir / name;
+  if (!std::filesystem::exists(path)) {
+    throw core::InputError("coharvest_launch: the child binary '" + path.string() +
+                           "' does not exist; build it (cmake --build --preset release) or pass --bin-dir");
+  }
+  return path;
+}
+
+std::filesystem::path armConfig(const LaunchOptions& options, const std::string& role) {
+  const std::filesystem::path path = options.config_dir / (role + "_arm.yaml");
+  if (!std::filesystem::exists(path)) {
+    throw core::InputError("coharvest_launch: the arm config '" + path.string() +
+                           "' does not exist; pass --config-dir with " + role + "_arm.yaml in it");
+  }
+  return path;
+}
+
+}  // namespace
+
+int domainForPid(long pid) {
+  // [1, 232]: 232 is the highest id whose RTPS ports stay below 65535.
+  return 1 + static_cast<int>((pid < 0 ? -pid : pid) % 232);
+}
+
+std::filesystem::path journalPath(const LaunchOptions& options) { return options.report_dir / "coordinator.journal"; }
+
+std::vector<ChildSpec> planChildren(const LaunchOptions& options, int domain) {
+  const std::string d = std::to_string(domain);
+  const std::string scene = options.scene.string();
+  const std::filesystem::path logs = options.report_dir / "logs";
+  std::vector<ChildSpec> children;
+  // The recorder first, so that it hears the run from its first message.
+  if (options.record) {
+    children.push_back({"recorder",
+                        {binary(options, "coharvest_record").string(), "--out", (options.report_dir / "run.lcm").string(),
+                         "--domain", d, "--no-lcm"},
+                        logs / "recorder.log"});
+  }
+
+  ChildSpec sim{"sim", {binary(options, "coharvest_sim").string(), "--scene", scene}, logs / "sim.log"};
+  if (options.seed) {
+    sim.argv.push_back("--seed");
+    sim.argv.push_back(std::to_string(*options.seed));
+  }
+  sim.argv.insert(sim.argv.end(), {"--rtf", number(options.rtf), "--domain", d});
+  children.push_back(sim);
+
+  for (const std::string role : {"grasp", "search"}) {
+    children.push_back({role + "_arm",
+                        {binary(options, "coharvest_arm").string(), "--role", role, "--config",
+                         armConfig(options, role).string(), "--scene", scene, "--domain", d},
+                        logs / (role + "_arm.log")});
+  }
+
+  ChildSpec coordinator{"coordinator",
+                        {binary(options, "coharvest_coordinator").string(), "--journal",
+                         journalPath(options).string(), "--scene", scene, "--domain", d, "--report-graph",
+                         options.report_dir.string()},
+                        logs / "coordinator.log"};
+  coordinator.ends_run = true;
+  children.push_back(coordinator);
+
+  return children;
+}
+
+}  // namespace coharvest::apps::launch

@@ -1,0 +1,33 @@
+# Whole-system scenarios (label: hil): coharvest_launch with the real simulator, both arms and
+# the coordinator, each checked through DIR/report.json, the journal and the process table by
+# run_scenario.py (Python standard library only), inside run_isolated.sh. Each runs minutes;
+# the harvesting ones pass only once the arms can approach, grasp and place.
+find_package(Python3 COMPONENTS Interpreter)
+if(NOT Python3_Interpreter_FOUND)
+  message(STATUS "hil scenario tests: no python3 interpreter, not added")
+  return()
+endif()
+
+set(_isolated ${PROJECT_SOURCE_DIR}/test/integration/transport/run_isolated.sh)
+# name | scenario | launcher sim-time limit (s) | ctest limit (s)
+set(_hil_scenarios
+  "bad_scene|bad_scene|60|300"
+  "missing_model|missing_model|60|400")
+# run_scenario.py also knows paper_two_apples, kill_coordinator and kill_grasp_arm; they are
+# registered once the Search arm connects apple B and the arm recovers to its last node.
+foreach(_entry IN LISTS _hil_scenarios)
+  string(REPLACE "|" ";" _fields "${_entry}")
+  list(GET _fields 0 _name)
+  list(GET _fields 1 _scenario)
+  list(GET _fields 2 _sim_limit)
+  list(GET _fields 3 _ctest_limit)
+  math(EXPR _wall_limit "${_ctest_limit} - 240")
+  add_test(NAME hil_${_name}
+    COMMAND ${_isolated} ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/run_scenario.py
+      --launch $<TARGET_FILE:coharvest_launch> --source-dir ${PROJECT_SOURCE_DIR}
+      --work-dir ${CMAKE_CURRENT_BINARY_DIR}/${_name} --timeout-s ${_sim_limit} --wall-timeout-s ${_wall_limit}
+      ${_scenario}
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  # RUN_SERIAL: each runs five processes on a small machine; two at once would starve both.
+  set_tests_properties(hil_${_name} PROPERTIES LABELS hil TIMEOUT ${_ctest_limit} RUN_SERIAL TRUE)
+endforeach()
