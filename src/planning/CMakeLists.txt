@@ -9,5 +9,6 @@ coharvest_add_library(planning
     in_image_rrt_connect.cpp
     heuristic_positioning.cpp
     joint_space_planner.cpp
+    occupancy_map.cpp
   PUBLIC_DEPS coharvest::core Eigen3::Eigen
   PRIVATE_DEPS coharvest_ompl fcl)

@@ -82,6 +82,47 @@ LinkShape makeShape(int link, const core::CollisionShape& shape, double padding)
   return out;
 }
 
+std::vector<LinkShape> modelShapes(const core::RobotModel& model, double padding) {
+  std::vector<LinkShape> shapes;
+  for (std::size_t i = 0; i < model.links().size(); ++i) {
+    for (const core::CollisionShape& shape : model.links()[i].collisions) {
+      shapes.push_back(makeShape(static_cast<int>(i), shape, padding));
+    }
+  }
+  return shapes;
+}
+
+// Lever arms: a joint turning by dq moves a point at distance r from a point of its axis by
+// at most r * dq, and r is bounded by the link offsets down the chain (they keep their length
+// whatever the distal joints do) plus the shape's own extent.
+std::vector<double> leverArms(const core::RobotModel& model, const std::vector<LinkShape>& shapes) {
+  const auto& links = model.links();
+  std::vector<double> levers(static_cast<std::size_t>(model.dof()), 0.0);
+  for (const LinkShape& shape : shapes) {
+    double chain = shape.link_T_shape.translation().norm() + shape.bounding_radius;
+    for (int link = shape.link; link >= 0; link = links[static_cast<std::size_t>(link)].parent) {
+      const int joint = links[static_cast<std::size_t>(link)].joint;
+      if (joint >= 0) {
+        double& lever = levers[static_cast<std::size_t>(joint)];
+        lever = std::max(lever, chain);
+      }
+      chain += links[static_cast<std::size_t>(link)].origin.translation().norm();
+    }
+  }
+  return levers;
+}
+
+/// States a straight move of `delta` (rad per joint) is cut into so that no joint turns more
+/// than `max_joint_step` and no point moves more than `max_displacement` between two of them.
+double straightMoveSteps(const Eigen::VectorXd& delta, const std::vector<double>& levers, double max_joint_step,
+                         double max_displacement) {
+  double swept = 0.0;
+  for (Eigen::Index j = 0; j < delta.size(); ++j) {
+    swept += std::abs(delta[j]) * levers[static_cast<std::size_t>(j)];
+  }
+  return std::max(delta.cwiseAbs().maxCoeff() / max_joint_step, swept / max_displacement);
+}
+
 bool touches(const PlacedGeometry& a, const PlacedGeometry& b) {
   if ((a.world_T_shape.translation() - b.world_T_shape.translation()).norm() > a.bounding_radius + b.bounding_radius) {
     return false;
@@ -144,6 +185,10 @@ void CollisionCheckConfig::validate() const {
   if (!(link_padding_m >= 0.0 && link_padding_m <= 0.1)) {
     throw std::invalid_argument(fieldError("CollisionCheckConfig.link_padding_m", link_padding_m, "in [0, 0.1] m"));
   }
+  if (!(self_collision_padding_m >= 0.0 && self_collision_padding_m <= 0.1)) {
+    throw std::invalid_argument(
+        fieldError("CollisionCheckConfig.self_collision_padding_m", self_collision_padding_m, "in [0, 0.1] m"));
+  }
   if (!(max_joint_step_rad > 0.0 && max_joint_step_rad <= 0.1)) {
     throw std::invalid_argument(
         fieldError("CollisionCheckConfig.max_joint_step_rad", max_joint_step_rad, "in (0, 0.1] rad"));
@@ -183,14 +228,69 @@ struct ArmCollisionChecker::Impl {
   std::vector<std::pair<int, int>> self_pairs;  ///< link indices
   std::vector<double> lever;                    ///< per joint: bound on the distance of any arm point from it
   std::vector<PlacedGeometry> obstacles;        ///< boxes, spheres, then the octree
+  std::vector<std::string> obstacle_names;      ///< per obstacle, for explain()
   std::shared_ptr<fcl::Halfspaced> ground;
+  /// The other arm's shapes, grouped by configuration (other_states[k] spans
+  /// other_arm[begin, end)), each group bounded by one sphere so that a link far from a whole
+  /// configuration costs one distance test.
+  struct OtherArmState {
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    double radius = 0.0;
+    std::size_t begin = 0;
+    std::size_t end = 0;
+  };
   std::vector<PlacedGeometry> other_arm;
+  std::vector<int> other_arm_links;  ///< per entry of other_arm: its link in other_model
+  std::vector<OtherArmState> other_states;
+  std::vector<std::string> other_link_names;  ///< the other model's link names
 
-  std::vector<PlacedGeometry> place(const Eigen::VectorXd& q) const {
-    const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+  void placeOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
+                     const std::vector<Eigen::VectorXd>& configurations, double padding) {
+    const std::vector<LinkShape> other_shapes = modelShapes(other_model, padding);
     std::vector<PlacedGeometry> placed;
-    placed.reserve(shapes.size());
-    for (const LinkShape& shape : shapes) {
+    std::vector<int> placed_links;
+    std::vector<OtherArmState> states;
+    for (const Eigen::VectorXd& q : configurations) {
+      checkFinite(other_model, q, "the other arm's configuration");
+      const std::vector<Eigen::Isometry3d> poses = other_model.linkPoses(q);
+      OtherArmState state;
+      state.begin = placed.size();
+      for (const LinkShape& shape : other_shapes) {
+        placed.push_back({shape.geometry,
+                          world_T_other_root * poses[static_cast<std::size_t>(shape.link)] * shape.link_T_shape,
+                          shape.bounding_radius});
+        placed_links.push_back(shape.link);
+        state.centre += placed.back().world_T_shape.translation();
+      }
+      state.end = placed.size();
+      if (state.end > state.begin) state.centre /= static_cast<double>(state.end - state.begin);
+      for (std::size_t i = state.begin; i < state.end; ++i) {
+        state.radius = std::max(
+            state.radius, (placed[i].world_T_shape.translation() - state.centre).norm() + placed[i].bounding_radius);
+      }
+      states.push_back(state);
+    }
+    other_arm = std::move(placed);
+    other_arm_links = std::move(placed_links);
+    other_states = std::move(states);
+    other_link_names.clear();
+    for (const core::Link& link : other_model.links()) other_link_names.push_back(link.name);
+  }
+
+  /// check() and explain() in one, so that their verdicts cannot drift apart; `detail` is
+  /// filled only when given.
+  StateValidity evaluate(const Eigen::VectorXd& q, CollisionDetail* detail) const;
+
+  /// `shapes` again, inflated by self_collision_padding_m instead (same order, same links).
+  std::vector<LinkShape> self_shapes;
+
+  std::vector<PlacedGeometry> place(const Eigen::VectorXd& q) const { return place(model.linkPoses(q), shapes); }
+
+  std::vector<PlacedGeometry> place(const std::vector<Eigen::Isometry3d>& poses,
+                                    const std::vector<LinkShape>& which) const {
+    std::vector<PlacedGeometry> placed;
+    placed.reserve(which.size());
+    for (const LinkShape& shape : which) {
       placed.push_back({shape.geometry, world_T_root * poses[static_cast<std::size_t>(shape.link)] * shape.link_T_shape,
                         shape.bounding_radius});
     }
@@ -210,7 +310,7 @@ struct ArmCollisionChecker::Impl {
 
 ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                                          const WorldObstacles& obstacles, CollisionCheckConfig config)
-    : impl_(std::make_unique<Impl>(Impl{model, world_T_root, config, {}, {}, {}, {}, {}, {}, {}})) {
+    : impl_(std::make_unique<Impl>(Impl{model, world_T_root, config, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}})) {
   config.validate();
   Impl& d = *impl_;
   const auto& links = model.links();
@@ -223,24 +323,12 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
     }
     for (const core::CollisionShape& shape : links[i].collisions) {
       d.shapes.push_back(makeShape(static_cast<int>(i), shape, config.link_padding_m));
+      d.self_shapes.push_back(
+          makeShape(static_cast<int>(i), shape, std::min(config.self_collision_padding_m, config.link_padding_m)));
     }
   }
 
-  // Lever arms: a joint turning by dq moves a point at distance r from a point of its axis by
-  // at most r * dq, and r is bounded by the link offsets down the chain (they keep their length
-  // whatever the distal joints do) plus the shape's own extent.
-  d.lever.assign(static_cast<std::size_t>(model.dof()), 0.0);
-  for (const LinkShape& shape : d.shapes) {
-    double chain = shape.link_T_shape.translation().norm() + shape.bounding_radius;
-    for (int link = shape.link; link >= 0; link = links[static_cast<std::size_t>(link)].parent) {
-      const int joint = links[static_cast<std::size_t>(link)].joint;
-      if (joint >= 0) {
-        double& lever = d.lever[static_cast<std::size_t>(joint)];
-        lever = std::max(lever, chain);
-      }
-      chain += links[static_cast<std::size_t>(link)].origin.translation().norm();
-    }
-  }
+  d.lever = leverArms(model, d.shapes);
 
   // Self-collision pairs: links on one rigid body, or on two bodies joined by one joint, never
   // move apart from their overlap at the joint; neither do pairs already touching at q = 0.
@@ -273,6 +361,7 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
       throw std::invalid_argument(out.str());
     }
     d.obstacles.push_back({std::make_shared<fcl::Boxd>(box.size), box.world_T_box, 0.5 * box.size.norm()});
+    d.obstacle_names.push_back("box " + std::to_string(d.obstacle_names.size()));
   }
   for (const ObstacleSphere& sphere : obstacles.spheres) {
     if (!(sphere.radius > 0.0 && std::isfinite(sphere.radius)) || !sphere.centre.allFinite()) {
@@ -282,6 +371,7 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
     pose.translation() = sphere.centre;
     d.obstacles.push_back({std::make_shared<fcl::Sphered>(sphere.radius), pose, sphere.radius});
+    d.obstacle_names.push_back("sphere " + std::to_string(d.obstacle_names.size() - obstacles.boxes.size()));
   }
   if (!obstacles.occupied_points.empty()) {
     if (!(obstacles.octree_resolution_m >= 0.001 && obstacles.octree_resolution_m <= 1.0)) {
@@ -297,6 +387,7 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
     tree->updateInnerOccupancy();
     auto octree = std::make_shared<fcl::OcTreed>(std::shared_ptr<const octomap::OcTree>(tree));
     d.obstacles.push_back({octree, Eigen::Isometry3d::Identity(), std::numeric_limits<double>::infinity()});
+    d.obstacle_names.emplace_back("an occupied octree leaf");
   }
   if (obstacles.ground_plane) {
     if (!std::isfinite(obstacles.ground_height_m)) {
@@ -312,64 +403,145 @@ ArmCollisionChecker& ArmCollisionChecker::operator=(ArmCollisionChecker&&) noexc
 
 void ArmCollisionChecker::setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
                                       const std::vector<Eigen::VectorXd>& configurations) {
-  std::vector<LinkShape> shapes;
-  for (std::size_t i = 0; i < other_model.links().size(); ++i) {
-    for (const core::CollisionShape& shape : other_model.links()[i].collisions) {
-      shapes.push_back(makeShape(static_cast<int>(i), shape, 0.0));
-    }
-  }
-  std::vector<PlacedGeometry> placed;
-  for (const Eigen::VectorXd& q : configurations) {
-    checkFinite(other_model, q, "the other arm's configuration");
-    const std::vector<Eigen::Isometry3d> poses = other_model.linkPoses(q);
-    for (const LinkShape& shape : shapes) {
-      placed.push_back({shape.geometry,
-                        world_T_other_root * poses[static_cast<std::size_t>(shape.link)] * shape.link_T_shape,
-                        shape.bounding_radius});
-    }
-  }
-  impl_->other_arm = std::move(placed);
+  impl_->placeOtherArm(other_model, world_T_other_root, configurations, 0.0);
 }
 
-void ArmCollisionChecker::clearOtherArm() { impl_->other_arm.clear(); }
+void ArmCollisionChecker::setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
+                                      const Eigen::VectorXd& current, const JointTrajectory& planned) {
+  const CollisionCheckConfig& config = impl_->config;
+  checkFinite(other_model, current, "the other arm's current configuration");
+  std::vector<Eigen::VectorXd> states{current};
+  if (!planned.segments.empty()) {
+    if (other_model.dof() != 6) {
+      throw std::invalid_argument("setOtherArm: a JointTrajectory is for a 6-joint arm; model '" + other_model.name() +
+                                  "' has " + std::to_string(other_model.dof()));
+    }
+    const std::vector<double> levers = leverArms(other_model, modelShapes(other_model, 0.0));
+    for (const TrajectorySegment& segment : planned.segments) {
+      // Each segment is the straight joint move from -> to (the timing only changes when the
+      // arm is where), so sampling the straight move covers it.
+      const Eigen::VectorXd from = segment.from;
+      const Eigen::VectorXd delta = segment.to - segment.from;
+      const int steps = static_cast<int>(
+          std::ceil(straightMoveSteps(delta, levers, config.max_joint_step_rad, config.max_step_displacement_m)));
+      for (int k = 0; k <= steps; ++k) {
+        states.push_back(from + delta * (steps == 0 ? 1.0 : static_cast<double>(k) / steps));
+      }
+    }
+  }
+  impl_->placeOtherArm(other_model, world_T_other_root, states,
+                       states.size() > 1 ? config.max_step_displacement_m : 0.0);
+}
+
+int ArmCollisionChecker::otherArmConfigurations() const { return static_cast<int>(impl_->other_states.size()); }
+
+void ArmCollisionChecker::clearOtherArm() {
+  impl_->other_arm.clear();
+  impl_->other_arm_links.clear();
+  impl_->other_states.clear();
+}
 
 const core::RobotModel& ArmCollisionChecker::model() const { return impl_->model; }
 const Eigen::Isometry3d& ArmCollisionChecker::worldTRoot() const { return impl_->world_T_root; }
 const CollisionCheckConfig& ArmCollisionChecker::config() const { return impl_->config; }
 const std::vector<std::pair<int, int>>& ArmCollisionChecker::selfCollisionPairs() const { return impl_->self_pairs; }
 
-StateValidity ArmCollisionChecker::check(const Eigen::VectorXd& q) const {
-  const Impl& d = *impl_;
-  if (q.size() != d.model.dof() || !q.allFinite()) return StateValidity::kInvalidVector;
-  if (!d.model.withinLimits(q)) return StateValidity::kOutsideLimits;
-  const std::vector<PlacedGeometry> placed = d.place(q);
-  for (const auto& [a, b] : d.self_pairs) {
-    if (d.linksTouch(placed, a, b)) return StateValidity::kSelfCollision;
+StateValidity ArmCollisionChecker::Impl::evaluate(const Eigen::VectorXd& q, CollisionDetail* detail) const {
+  const auto linkName = [&](int link) { return model.links()[static_cast<std::size_t>(link)].name; };
+  const auto found = [&](StateValidity validity, std::string link, std::string other) {
+    if (detail != nullptr) {
+      detail->validity = validity;
+      detail->link = std::move(link);
+      detail->other = std::move(other);
+    }
+    return validity;
+  };
+  if (q.size() != model.dof() || !q.allFinite()) return found(StateValidity::kInvalidVector, {}, {});
+  if (!model.withinLimits(q)) {
+    std::string joint;
+    for (int j = 0; j < model.dof(); ++j) {
+      const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
+      if (q[j] < limits.lower || q[j] > limits.upper) {
+        joint = model.joints()[static_cast<std::size_t>(j)].name;
+        break;
+      }
+    }
+    return found(StateValidity::kOutsideLimits, {}, joint);
   }
-  if (d.ground) {
+  const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+  const std::vector<PlacedGeometry> placed = place(poses, shapes);
+  if (!self_pairs.empty()) {
+    const std::vector<PlacedGeometry> placed_self = place(poses, self_shapes);
+    for (const auto& [a, b] : self_pairs) {
+      if (linksTouch(placed_self, a, b)) return found(StateValidity::kSelfCollision, linkName(a), linkName(b));
+    }
+  }
+  if (ground) {
     const fcl::CollisionRequestd request;
     for (std::size_t i = 0; i < placed.size(); ++i) {
       // Links fixed to the root stand on the ground by design.
-      if (d.body[static_cast<std::size_t>(d.shapes[i].link)] < 0) continue;
-      if (placed[i].world_T_shape.translation().z() - placed[i].bounding_radius > d.ground->d) continue;
+      if (body[static_cast<std::size_t>(shapes[i].link)] < 0) continue;
+      if (placed[i].world_T_shape.translation().z() - placed[i].bounding_radius > ground->d) continue;
       fcl::CollisionResultd result;
-      if (fcl::collide(placed[i].geometry.get(), placed[i].world_T_shape, d.ground.get(), Eigen::Isometry3d::Identity(),
+      if (fcl::collide(placed[i].geometry.get(), placed[i].world_T_shape, ground.get(), Eigen::Isometry3d::Identity(),
                        request, result) > 0) {
-        return StateValidity::kGroundCollision;
+        return found(StateValidity::kGroundCollision, linkName(shapes[i].link), "the ground");
       }
     }
   }
-  for (const PlacedGeometry& link : placed) {
-    for (const PlacedGeometry& obstacle : d.obstacles) {
-      if (touches(link, obstacle)) return StateValidity::kObstacleCollision;
+  for (std::size_t i = 0; i < placed.size(); ++i) {
+    for (std::size_t k = 0; k < obstacles.size(); ++k) {
+      if (touches(placed[i], obstacles[k])) {
+        return found(StateValidity::kObstacleCollision, linkName(shapes[i].link), obstacle_names[k]);
+      }
     }
   }
-  for (const PlacedGeometry& link : placed) {
-    for (const PlacedGeometry& other : d.other_arm) {
-      if (touches(link, other)) return StateValidity::kOtherArmCollision;
+  for (std::size_t s = 0; s < other_states.size(); ++s) {
+    const OtherArmState& state = other_states[s];
+    for (std::size_t i = 0; i < placed.size(); ++i) {
+      if ((placed[i].world_T_shape.translation() - state.centre).norm() > placed[i].bounding_radius + state.radius) {
+        continue;
+      }
+      for (std::size_t k = state.begin; k < state.end; ++k) {
+        if (touches(placed[i], other_arm[k])) {
+          if (detail != nullptr) detail->other_configuration = static_cast<int>(s);
+          return found(StateValidity::kOtherArmCollision, linkName(shapes[i].link),
+                       other_link_names[static_cast<std::size_t>(other_arm_links[k])]);
+        }
+      }
     }
   }
-  return StateValidity::kValid;
+  return found(StateValidity::kValid, {}, {});
+}
+
+StateValidity ArmCollisionChecker::check(const Eigen::VectorXd& q) const { return impl_->evaluate(q, nullptr); }
+
+CollisionDetail ArmCollisionChecker::explain(const Eigen::VectorXd& q) const {
+  CollisionDetail detail;
+  impl_->evaluate(q, &detail);
+  return detail;
+}
+
+std::string CollisionDetail::describe() const {
+  std::string out(toString(validity));
+  switch (validity) {
+    case StateValidity::kValid:
+    case StateValidity::kInvalidVector:
+      break;
+    case StateValidity::kOutsideLimits:
+      if (!other.empty()) out += ": " + other;
+      break;
+    case StateValidity::kSelfCollision:
+    case StateValidity::kGroundCollision:
+    case StateValidity::kObstacleCollision:
+      out += ": " + link + " touches " + other;
+      break;
+    case StateValidity::kOtherArmCollision:
+      out += ": " + link + " touches the other arm's " + other + " (its configuration " +
+             std::to_string(other_configuration) + ")";
+      break;
+  }
+  return out;
 }
 
 int ArmCollisionChecker::motionStates(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double density) const {
@@ -613,7 +785,7 @@ MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, con
     if (v == StateValidity::kValid) {
       return planToJoints(checker, start, goal, seed);
     }
-    refused.emplace_back(toString(v));
+    refused.push_back(checker.explain(goal).describe());
   }
   MoveResult result;
   result.status = MoveStatus::kGoalInvalid;
@@ -629,14 +801,14 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     throw std::invalid_argument("JointSpacePlanner: the checker's model has " + std::to_string(checker.model().dof()) +
                                 " joints, the planner's UR arm 6");
   }
-  if (const StateValidity v = checker.check(start); v != StateValidity::kValid) {
+  if (checker.check(start) != StateValidity::kValid) {
     result.status = MoveStatus::kStartInvalid;
-    result.reason = "start " + describe(start) + " is invalid: " + std::string(toString(v));
+    result.reason = "start " + describe(start) + " is invalid: " + checker.explain(start).describe();
     return result;
   }
-  if (const StateValidity v = checker.check(goal); v != StateValidity::kValid) {
+  if (checker.check(goal) != StateValidity::kValid) {
     result.status = MoveStatus::kGoalInvalid;
-    result.reason = "goal " + describe(goal) + " is invalid: " + std::string(toString(v));
+    result.reason = "goal " + describe(goal) + " is invalid: " + checker.explain(goal).describe();
     return result;
   }
 
@@ -691,8 +863,8 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     const MotionCheck check = checker.checkMotion(path[i], path[i + 1]);
     if (!check.valid) {
       result.status = MoveStatus::kValidationFailed;
-      result.reason =
-          "segment " + std::to_string(i) + " failed the re-check: " + std::string(toString(check.first_failure));
+      const core::JointVector6 at = path[i] + check.failure_fraction * (path[i + 1] - path[i]);
+      result.reason = "segment " + std::to_string(i) + " failed the re-check: " + checker.explain(at).describe();
       return result;
     }
   }

@@ -4,12 +4,15 @@
 // joint-space planning with FCL checks (direct and RRT-Connect), and joint-space RRT-Connect
 // over the occupancy octree fused from the same depth images as the In-Image cases.
 //   build/<dir>/bin/bench_planning [--benchmark_filter=Dijkstra]
+// BM_CompareInImageVsJointSpace puts the two planners side by side on the same queries.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <numbers>
 #include <optional>
 #include <random>
+#include <sstream>
 
 #include <benchmark/benchmark.h>
 #include <nlohmann/json.hpp>
@@ -18,6 +21,7 @@
 #include "coharvest/planning/apple_graph.hpp"
 #include "coharvest/planning/in_image_rrt_connect.hpp"
 #include "coharvest/planning/joint_space_planner.hpp"
+#include "coharvest/planning/occupancy_map.hpp"
 #include "coharvest/reporting/depth_png.hpp"
 
 namespace {
@@ -320,6 +324,183 @@ BENCHMARK_CAPTURE(BM_JointSpaceOverFusedMap, blocked_unknown_ring, std::string("
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_JointSpaceOverFusedMap, blocked_narrow_hole, std::string("blocked_narrow_hole"))
     ->Unit(benchmark::kMillisecond);
+
+// ---- The other arm as an obstacle: its current configuration plus its planned trajectory --
+
+// Two arms 1 m apart facing each other; the other arm's plan sweeps 2.4 rad of pan through
+// the space in front of both, sampled at <= 1 cm of travel (about 200 configurations).
+ArmCollisionChecker checkerWithOtherArmSweep() {
+  ArmCollisionChecker checker(ur5(), Eigen::Isometry3d::Identity(), {});
+  Eigen::Isometry3d world_T_other = Eigen::Isometry3d::Identity();
+  world_T_other.translation() = Eigen::Vector3d(1.0, 0.0, 0.0);
+  world_T_other.linear() = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const JointVector6 left = joints(1.2, -1.2, 1.5, -1.8, -1.5708, 0.0);
+  const JointVector6 right = joints(-1.2, -1.2, 1.5, -1.8, -1.5708, 0.0);
+  checker.setOtherArm(ur5(), world_T_other, left,
+                      coharvest::planning::timeParameterize({left, right}, JointVector6::Constant(1.0), 2.0));
+  return checker;
+}
+
+void BM_JointSpaceStateCheckOtherArmSweep(benchmark::State& state) {
+  const ArmCollisionChecker checker = checkerWithOtherArmSweep();
+  const JointVector6 q = joints(1.2, -1.9, 0.6, -1.8, -1.5708, 0.0);  // clear of the sweep
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(checker.check(q));
+  }
+  state.counters["other_arm_configurations"] = checker.otherArmConfigurations();
+}
+BENCHMARK(BM_JointSpaceStateCheckOtherArmSweep)->Unit(benchmark::kMicrosecond);
+
+// Up from low left to high right, clear of the other arm's sweep (above it).
+void BM_JointSpacePlanAroundOtherArmSweep(benchmark::State& state) {
+  const ArmCollisionChecker checker = checkerWithOtherArmSweep();
+  const JointSpacePlanner planner(ur5());
+  const JointVector6 from = joints(1.2, -1.9, 0.6, -1.8, -1.5708, 0.0);
+  const JointVector6 to = joints(-1.2, -1.9, 0.6, -1.8, -1.5708, 0.0);
+  std::vector<double> times_ms;
+  int planned = 0;
+  std::uint32_t seed = 0;
+  std::string reason;
+  for (auto _ : state) {
+    const auto begin = std::chrono::steady_clock::now();
+    const auto result = planner.planToJoints(checker, from, to, ++seed);
+    times_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count());
+    planned += result.planned() ? 1 : 0;
+    if (!result.planned()) reason = result.reason;
+  }
+  reportTimes(state, times_ms, planned);
+  if (!reason.empty()) state.SetLabel(reason);
+}
+BENCHMARK(BM_JointSpacePlanAroundOtherArmSweep)->Unit(benchmark::kMillisecond)->Iterations(10);
+
+// Fusing one 640x480 frame into a 2 cm OccupancyMap, and building the checker's octree from it.
+void BM_OccupancyMapFuse(benchmark::State& state) {
+  const Case c = loadCase("free_in_front_of_branch");
+  std::size_t voxels = 0;
+  for (auto _ : state) {
+    coharvest::planning::OccupancyMap map;
+    map.insertDepth(c.depth, c.intrinsics, caseCamera());
+    voxels = map.size();
+    benchmark::DoNotOptimize(map);
+  }
+  state.counters["voxels"] = static_cast<double>(voxels);
+}
+BENCHMARK(BM_OccupancyMapFuse)->Unit(benchmark::kMillisecond);
+
+// ---- The comparison issue 6 asks for: the same queries, planned both ways ------------------
+//
+// Per case, each iteration plans the case's start -> goal once with In-Image RRT-Connect on
+// the depth image, and once in joint space over the OccupancyMap fused from that same image
+// (camera, start IK and goal pose as in BM_JointSpaceOverFusedMap above; the arm's placement
+// chosen per case so that it can take both ends). Times exclude
+// the per-image preparation (min-depth table; map fusion + octree), reported once as
+// *_prepare_ms. Success counts differ by design on the blocked cases: unknown pixels are
+// never free for In-Image RRT-Connect and are not obstacles in the map.
+void BM_CompareInImageVsJointSpace(benchmark::State& state, const std::string& name) {
+  const Case c = loadCase(name);
+  const auto in_image_begin = std::chrono::steady_clock::now();
+  const coharvest::planning::InImageRrtConnect in_image(c.intrinsics, c.depth, c.config);
+  const double in_image_prepare_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - in_image_begin).count();
+
+  const Eigen::Isometry3d world_T_camera = caseCamera();
+  const auto map_begin = std::chrono::steady_clock::now();
+  coharvest::planning::OccupancyMap map;
+  map.insertDepth(c.depth, c.intrinsics, world_T_camera);
+  WorldObstacles obstacles;
+  map.addTo(obstacles);
+  const double map_prepare_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - map_begin).count();
+  const JointSpacePlanner planner(ur5());
+  Eigen::Isometry3d start_pose = world_T_camera;
+  start_pose.translation() = world_T_camera * c.start;
+  Eigen::Isometry3d goal_pose = world_T_camera;
+  goal_pose.translation() = world_T_camera * c.goal;
+  const JointVector6 home = joints(1.5708, -1.2, 1.5, -1.8, -1.5708, 0.0);
+  // The arm stands beside the camera where it can take both the start and the goal (the
+  // cases reach 0.3-1.2 m deep, more than one placement covers): the first of these
+  // placements with a collision-free IK solution at both, else the first one.
+  const std::vector<Eigen::Vector3d> placements = {
+      {0.4, -0.4, 0.0}, {0.4, -0.1, 0.0}, {0.4, 0.2, 0.0}, {-0.4, -0.1, 0.0}, {-0.4, 0.2, 0.0}};
+  const auto freeIk = [&](const ArmCollisionChecker& at, const Eigen::Isometry3d& world_T_root,
+                          const Eigen::Isometry3d& pose) -> std::optional<JointVector6> {
+    const Eigen::Isometry3d base_T_world = (world_T_root * ur5().pose(Eigen::VectorXd::Zero(6), "base")).inverse();
+    for (const JointVector6& q : planner.ik().solveNear(base_T_world * pose, home)) {
+      if (at.check(q) == coharvest::planning::StateValidity::kValid) return q;
+    }
+    return std::nullopt;
+  };
+  std::optional<ArmCollisionChecker> chosen;
+  std::optional<JointVector6> start;
+  std::size_t placement = 0;
+  for (std::size_t p = 0; p < placements.size() && !start; ++p) {
+    Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+    world_T_root.translation() = placements[p];
+    ArmCollisionChecker at(ur5(), world_T_root, obstacles);
+    const std::optional<JointVector6> q = freeIk(at, world_T_root, start_pose);
+    if ((q && freeIk(at, world_T_root, goal_pose)) || p == 0) {
+      chosen.emplace(std::move(at));
+      placement = p;
+      if (q && freeIk(*chosen, world_T_root, goal_pose)) start = q;
+    }
+  }
+  const ArmCollisionChecker& checker = *chosen;
+
+  std::vector<double> in_image_ms;
+  std::vector<double> joint_ms;
+  int in_image_found = 0;
+  int joint_planned = 0;
+  std::uint32_t seed = 0;
+  std::string joint_reason =
+      start ? "" : "joint space: no placement with collision-free IK solutions at both the start and the goal";
+  for (auto _ : state) {
+    ++seed;
+    auto begin = std::chrono::steady_clock::now();
+    const auto image_result = in_image.plan(c.start, c.goal, seed);
+    in_image_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count());
+    in_image_found += image_result.found ? 1 : 0;
+    if (!start) {
+      joint_ms.push_back(0.0);
+      continue;
+    }
+    begin = std::chrono::steady_clock::now();
+    const auto joint_result = planner.planToPose(checker, *start, goal_pose, seed);
+    joint_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count());
+    joint_planned += joint_result.planned() ? 1 : 0;
+    if (!joint_result.planned()) joint_reason = "joint space: " + joint_result.reason;
+  }
+  const auto n = static_cast<double>(in_image_ms.size());
+  state.counters["in_image_success"] = in_image_found / n;
+  state.counters["in_image_p50_ms"] = percentile(in_image_ms, 0.50);
+  state.counters["in_image_p95_ms"] = percentile(in_image_ms, 0.95);
+  state.counters["in_image_prepare_ms"] = in_image_prepare_ms;
+  state.counters["joint_success"] = joint_planned / n;
+  state.counters["joint_p50_ms"] = percentile(joint_ms, 0.50);
+  state.counters["joint_p95_ms"] = percentile(joint_ms, 0.95);
+  state.counters["joint_prepare_ms"] = map_prepare_ms;
+  state.counters["voxels"] = static_cast<double>(map.size());
+  std::ostringstream label;
+  label << "arm at (" << placements[placement].transpose() << ")" << (joint_reason.empty() ? "" : "; ") << joint_reason;
+  state.SetLabel(label.str());
+}
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, free_open, std::string("free_open"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, free_in_front_of_branch, std::string("free_in_front_of_branch"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, free_below_unknown_band, std::string("free_below_unknown_band"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, free_wide_hole, std::string("free_wide_hole"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, blocked_unknown_ring, std::string("blocked_unknown_ring"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
+BENCHMARK_CAPTURE(BM_CompareInImageVsJointSpace, blocked_narrow_hole, std::string("blocked_narrow_hole"))
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(20);
 
 }  // namespace
 

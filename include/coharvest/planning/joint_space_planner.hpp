@@ -42,6 +42,15 @@ struct CollisionCheckConfig {
   /// Every link shape is inflated by this much (m). It also covers what a dense motion check
   /// can miss between two samples: see max_step_displacement_m.
   double link_padding_m = 0.01;
+  /// The smaller inflation of the arm's own links when checked against each other (m; the
+  /// smaller of this and link_padding_m is used). The arm's links are known exactly, unlike
+  /// the world: in this UR5 model the wrist-2 housing clears the forearm tube by 7.5 mm at
+  /// every wrist-1 angle (wrist 1 turns freely on the real arm), and padding both by
+  /// link_padding_m made 44% of the (wrist 1, wrist 2) angles self-collisions, the shipped
+  /// Grasp-arm start pose among them; at 3 mm 14% remain, with the wrist-3 end turned back
+  /// onto the forearm. The price: a self-contact shallower than the step between two checked
+  /// states can be missed.
+  double self_collision_padding_m = 0.003;
   /// A straight joint move is checked at steps of at most this many radians per joint...
   double max_joint_step_rad = 0.01;
   /// ...and at most this far (m) moved by any point of the arm between two checked states,
@@ -65,12 +74,29 @@ enum class StateValidity : std::uint8_t {
 };
 [[nodiscard]] std::string_view toString(StateValidity validity);
 
+/// What touched what, for a refusal a person can act on (see ArmCollisionChecker::explain).
+struct CollisionDetail {
+  StateValidity validity = StateValidity::kValid;
+  std::string link;  ///< this arm's link; empty for kValid, kInvalidVector and kOutsideLimits
+  /// What `link` touched: another link of this arm, "the ground", "box N", "sphere N", "an
+  /// occupied octree leaf", or the other arm's link; for kOutsideLimits the joint's name.
+  std::string other;
+  /// kOtherArmCollision: which of the other arm's configurations (in the order given to
+  /// setOtherArm; for a trajectory, 0 is the current one and the samples follow in time).
+  int other_configuration = -1;
+  /// One sentence, e.g. "collision with the other arm: wrist_3_link touches the other arm's
+  /// forearm_link (its configuration 0)".
+  [[nodiscard]] std::string describe() const;
+};
+
 struct MotionCheck {
   bool valid = false;
   StateValidity first_failure = StateValidity::kValid;  ///< kValid when valid
   double failure_fraction = 0.0;  ///< where along the move (0..1) the first failure is
   int checked_states = 0;
 };
+
+struct JointTrajectory;
 
 /// FCL collision checking of one arm (its links' collision shapes from the RobotModel, posed
 /// by forward kinematics) against the ground, boxes, spheres, an occupancy octree and the
@@ -96,7 +122,19 @@ class ArmCollisionChecker {
   /// previous other arm. Throws std::invalid_argument for a bad joint vector.
   void setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
                    const std::vector<Eigen::VectorXd>& configurations);
+  /// The other arm at `current` and along its `planned` trajectory (which may be empty),
+  /// checked conservatively against ALL of it, not at matching times: neither arm's planner
+  /// knows when the other's move will start, and a motion clear of the other arm's whole sweep
+  /// stays clear however late either arm is. The trajectory is sampled so that no point of the
+  /// other arm moves more than config().max_step_displacement_m (nor a joint more than
+  /// max_joint_step_rad) between two samples, and every sample's shapes are inflated by that
+  /// distance, so the samples cover the continuous sweep. Replaces any previous other arm.
+  /// Throws std::invalid_argument for a bad joint vector.
+  void setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
+                   const Eigen::VectorXd& current, const JointTrajectory& planned);
   void clearOtherArm();
+  /// Number of the other arm's configurations checked against (0 without an other arm).
+  [[nodiscard]] int otherArmConfigurations() const;
 
   [[nodiscard]] const core::RobotModel& model() const;
   [[nodiscard]] const Eigen::Isometry3d& worldTRoot() const;
@@ -105,6 +143,9 @@ class ArmCollisionChecker {
   [[nodiscard]] const std::vector<std::pair<int, int>>& selfCollisionPairs() const;
 
   [[nodiscard]] StateValidity check(const Eigen::VectorXd& q) const;
+  /// The same verdict as check(q), with the first contact found named (slower: use it for
+  /// the reason of a refusal, not inside a planner).
+  [[nodiscard]] CollisionDetail explain(const Eigen::VectorXd& q) const;
   /// Number of states a straight move a -> b is checked at (both ends included) with
   /// `density` times the configured density.
   [[nodiscard]] int motionStates(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double density = 1.0) const;

@@ -7,7 +7,8 @@
 namespace coharvest::apps {
 
 /// `coharvest graph` (inspect and export an apple graph journal file: summary, --json, --dot,
-/// --png) and `coharvest plan-in-image` (In-Image RRT-Connect on one depth image).
+/// --png), `coharvest plan-in-image` (In-Image RRT-Connect on one depth image) and
+/// `coharvest plan-joints` (a collision-checked, timed joint move).
 void addPlanningCommands(CLI::App& app, CommandAction& action);
 
 }  // namespace coharvest::apps

@@ -5,6 +5,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include "coharvest/core/resource_paths.hpp"
 
@@ -71,6 +72,17 @@ TEST_F(JointSpacePlannerTest, ChecksLimitsGroundAndSelfCollision) {
 
   const JointVector6 folded = joints(0.0, -1.0, 2.8, 0.0, 0.0, 0.0);  // the wrist folded onto the base
   EXPECT_EQ(checker.check(folded), StateValidity::kSelfCollision);
+
+  // explain() gives the same verdicts, naming what touches what.
+  EXPECT_EQ(checker.explain(beyond).describe(), "outside the joint limits: elbow_joint");
+  EXPECT_EQ(checker.explain(down).validity, StateValidity::kGroundCollision);
+  EXPECT_THAT(checker.explain(down).describe(), HasSubstr("touches the ground"));
+  const CollisionDetail self = checker.explain(folded);
+  EXPECT_EQ(self.validity, StateValidity::kSelfCollision);
+  EXPECT_NE(self.link, self.other);
+  EXPECT_GE(model_.linkIndex(self.link), 0);
+  EXPECT_GE(model_.linkIndex(self.other), 0);
+  EXPECT_EQ(checker.explain(left_).describe(), "valid");
 
   // Neighbours overlap at their joint by construction and are never paired.
   const int shoulder = model_.linkIndex("shoulder_link");
@@ -227,6 +239,113 @@ TEST_F(JointSpacePlannerTest, TheTwoArmsNeverCollide) {
   EXPECT_EQ(a_checker.check(front_), StateValidity::kOtherArmCollision);
   a_checker.clearOtherArm();
   EXPECT_EQ(a_checker.check(front_), StateValidity::kValid);
+}
+
+// The two arms as the shipped sim/scenes/paper_two_apples.yaml places them (read from it, so
+// that a change there is checked here): bases 1.2 m apart, both 1 m up on pedestals, no yaw.
+class TwoArmSceneTest : public JointSpacePlannerTest {
+ protected:
+  TwoArmSceneTest() {
+    const YAML::Node arms =
+        YAML::LoadFile(std::string(COHARVEST_SOURCE_DIR) + "/sim/scenes/paper_two_apples.yaml")["arms"];
+    const auto base = [&](const char* arm) {
+      const YAML::Node xyz = arms[arm]["base_xyz"];
+      return translation(xyz[0].as<double>(), xyz[1].as<double>(), xyz[2].as<double>());
+    };
+    const auto initial = [&](const char* arm) {
+      const YAML::Node q = arms[arm]["initial_q_deg"];
+      JointVector6 out;
+      for (int j = 0; j < 6; ++j) out[j] = q[static_cast<std::size_t>(j)].as<double>() * std::numbers::pi / 180.0;
+      return out;
+    };
+    const Eigen::Isometry3d root_T_base = model_.pose(Eigen::VectorXd::Zero(6), "base");
+    grasp_base_ = base("grasp");
+    grasp_root_ = grasp_base_ * root_T_base.inverse();
+    search_root_ = base("search") * root_T_base.inverse();
+    grasp_initial_ = initial("grasp");
+    search_initial_ = initial("search");
+  }
+  Eigen::Isometry3d grasp_base_;
+  Eigen::Isometry3d grasp_root_;
+  Eigen::Isometry3d search_root_;
+  JointVector6 grasp_initial_;
+  JointVector6 search_initial_;
+};
+
+TEST_F(TwoArmSceneTest, TheShippedInitialPosesAreFree) {
+  ASSERT_NEAR((grasp_base_.translation() - search_root_.translation()).head<2>().norm(), 1.2, 1e-9);
+  ArmCollisionChecker grasp(model_, grasp_root_, {});
+  ArmCollisionChecker search(model_, search_root_, {});
+  EXPECT_EQ(grasp.explain(grasp_initial_).describe(), "valid");
+  EXPECT_EQ(search.explain(search_initial_).describe(), "valid");
+  grasp.setOtherArm(model_, search_root_, {Eigen::VectorXd(search_initial_)});
+  search.setOtherArm(model_, grasp_root_, {Eigen::VectorXd(grasp_initial_)});
+  EXPECT_EQ(grasp.check(grasp_initial_), StateValidity::kValid);
+  EXPECT_EQ(search.check(search_initial_), StateValidity::kValid);
+}
+
+TEST_F(TwoArmSceneTest, ReachingIntoTheOtherArmIsRefusedNamingBothLinks) {
+  ArmCollisionChecker grasp(model_, grasp_root_, {});
+  grasp.setOtherArm(model_, search_root_, {Eigen::VectorXd(search_initial_)});
+  // The Grasp arm's tcp at the Search arm's wrist 1, the tool pointing away from its own base.
+  const Eigen::Vector3d wrist = search_root_ * model_.pose(search_initial_, "wrist_1_link").translation();
+  const Eigen::Vector3d z = (wrist - grasp_base_.translation()).normalized();
+  const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+  Eigen::Isometry3d tip = Eigen::Isometry3d::Identity();
+  tip.linear() << x, z.cross(x), z;
+  tip.translation() = wrist;
+  const JointSpacePlanner planner(model_);
+  const std::vector<JointVector6> solutions = planner.ik().solveNear(grasp_base_.inverse() * tip, grasp_initial_);
+  ASSERT_FALSE(solutions.empty());
+  const CollisionDetail detail = grasp.explain(solutions.front());
+  EXPECT_EQ(detail.validity, StateValidity::kOtherArmCollision);
+  EXPECT_EQ(detail.link, "gripper_link");
+  EXPECT_EQ(detail.other, "wrist_1_link");
+  EXPECT_EQ(detail.other_configuration, 0);
+  EXPECT_EQ(detail.describe(),
+            "collision with the other arm: gripper_link touches the other arm's wrist_1_link (its configuration 0)");
+  // Without the other arm the same configuration is free: the refusal is the other arm's.
+  grasp.clearOtherArm();
+  EXPECT_EQ(grasp.check(solutions.front()), StateValidity::kValid);
+
+  grasp.setOtherArm(model_, search_root_, {Eigen::VectorXd(search_initial_)});
+  const MoveResult move = planner.planToPose(grasp, grasp_initial_, tip);
+  EXPECT_EQ(move.status, MoveStatus::kGoalInvalid);
+  EXPECT_THAT(move.reason, HasSubstr("touches the other arm's"));
+  EXPECT_TRUE(move.path.empty());
+}
+
+TEST_F(JointSpacePlannerTest, AMoveThroughTheOtherArmsPlannedSweepIsRefused) {
+  // Arm B will sweep from its left to its right through the space in front of both arms;
+  // arm A moves from its left into that space.
+  const JointTrajectory b_plan = timeParameterize({left_, right_}, JointVector6::Constant(1.0), 2.0);
+  ArmCollisionChecker a_checker(model_, Eigen::Isometry3d::Identity(), {});
+  // Where B is now and where it will stop are both clear of A's move...
+  a_checker.setOtherArm(model_, world_T_b_, {Eigen::VectorXd(left_), Eigen::VectorXd(right_)});
+  ASSERT_TRUE(a_checker.checkMotion(left_, front_).valid);
+  a_checker.setOtherArm(model_, world_T_b_, left_, JointTrajectory{});
+  EXPECT_EQ(a_checker.otherArmConfigurations(), 1);
+  ASSERT_TRUE(a_checker.checkMotion(left_, front_).valid);
+  // ...but not B on its way.
+  a_checker.setOtherArm(model_, world_T_b_, left_, b_plan);
+  EXPECT_GT(a_checker.otherArmConfigurations(), 100);  // 2.4 rad of pan sampled at <= 1 cm of travel
+  const MotionCheck into = a_checker.checkMotion(left_, front_);
+  EXPECT_FALSE(into.valid);
+  EXPECT_EQ(into.first_failure, StateValidity::kOtherArmCollision);
+  const MoveResult refused = JointSpacePlanner(model_).planToJoints(a_checker, left_, front_);
+  EXPECT_EQ(refused.status, MoveStatus::kGoalInvalid);
+  EXPECT_THAT(refused.reason, HasSubstr("collision with the other arm: "));
+
+  // A move A may make is clear of B's whole sweep, re-checked at 3x the sample density
+  // without the samples' inflation.
+  const JointVector6 a_up = joints(1.2, -1.9, 0.6, -1.8, -1.5708, 0.0);
+  ASSERT_TRUE(a_checker.checkMotion(left_, a_up).valid);
+  const int n = a_checker.motionStates(left_, right_, 3.0);
+  std::vector<Eigen::VectorXd> b_dense;
+  for (int k = 0; k < n; ++k) b_dense.emplace_back(left_ + (right_ - left_) * (static_cast<double>(k) / (n - 1)));
+  ArmCollisionChecker dense(model_, Eigen::Isometry3d::Identity(), {});
+  dense.setOtherArm(model_, world_T_b_, b_dense);
+  EXPECT_TRUE(dense.checkMotion(left_, a_up, 3.0).valid);
 }
 
 TEST_F(JointSpacePlannerTest, TimingRespectsVelocityAndAccelerationLimits) {
