@@ -14,6 +14,8 @@ detector:
   confidence: 0.25
   nms: 0.45
   threads: 1                     # leaves the other core to the control thread and DDS
+  max_range_m: 1.5               # fruit beyond this (the backdrop rows) is out of reach anyway
+  min_observation_score: 0.3     # a 0.25 box behind the fruit wall became a red node no one could pick
 
 # The scan routine: the camera looks at the fruit wall (world +x) from the start pose, turned
 # left and right about the shoulder, and 2 cm lower. Joint vectors in degrees.
@@ -26,10 +28,15 @@ scan_viewpoints_deg:
 # Over the bin (sim scene: centre [-0.75, -0.85, 0.15], rim at 0.3 m): cup pointing down, TCP
 # at (-0.73, -0.89, 0.82) m world (coharvest fk --frame tcp), clear of self-collision.
 bin_q_deg: [65.0, -50.0, 115.0, -155.0, -90.0, 0.0]
+# PLACE releases with the TCP here (world, m), the tool as it was at the pick: the held apple's
+# centre is ~4.5 cm ahead of the TCP along the tool, so this puts it over the bin's centre
+# (the scenes' bin: centre [-0.34, -0.72, 0.15], rim at 0.3 m) 0.9 m above the rim. A short turn
+# of the shoulder from either apple; bin_q_deg is used only without this field.
+bin_drop_xyz: [-0.385, -0.72, 1.20]
 
 motion:
-  velocity_scale: 0.5
-  acceleration_rad_s2: 1.5
+  velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits
+  acceleration_rad_s2: 3.0
   rest_velocity_rad_s: 0.02
   arrival_tolerance_rad: 0.02
   settle_timeout_s: 5.0
@@ -39,11 +46,11 @@ motion:
 
 grasp:
   target_gate_m: 0.08            # a detection farther than this from the commanded apple is another one
-  standoff_m: 0.12               # pre-grasp distance from the apple surface
-  contact_offset_m: 0.003        # the simulator seals within 12 mm of the surface
+  standoff_m: 0.08               # pre-grasp distance from the apple surface (re-localized from there)
+  contact_offset_m: -0.005       # 5 mm into the located surface: the sim seals within 12 mm of the true one, and B is located ~1.5 cm off
   pull_back_m: 0.15              # breaks the stem (20 N in the scenes)
   retreat_m: 0.15
-  servo_iterations: 3
+  servo_iterations: 1            # the depth fix moves < 1 cm between looks; more looks cost ~0.5 s each
   servo_converged_m: 0.005
   grip_timeout_s: 2.0
 

@@ -14,6 +14,13 @@ detector:
   confidence: 0.25
   nms: 0.45
   threads: 1
+  # The backdrop rows 2-3 m away gave false and unreachable nodes; the tree's fruit is 0.9-1.3 m
+  # from this camera.
+  max_range_m: 1.6
+  min_observation_score: 0.3
+  # A sighting behind the tree (x 0.17, score 0.63) was seen from one viewpoint only and became
+  # a blue node no path could reach; A and B are seen from 2 and 4 of the 4.
+  scan_min_views: 2
 
 # Wide views of the tree from further back: the start pose, panned both ways, raised.
 scan_viewpoints_deg:
@@ -23,10 +30,17 @@ scan_viewpoints_deg:
   - [101.2, -92.0, 88.2, -171.2, -11.2, 90.0]
 
 motion:
-  velocity_scale: 0.5
-  acceleration_rad_s2: 1.5
+  velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits
+  acceleration_rad_s2: 3.0
   planner_iterations: 5000
   link_padding_m: 0.004
+
+# Path requests: the 3 best camera poses (each ~2-3 s of sim time); the green node (the Grasp
+# arm's cup) is hidden behind its own wrist in this camera, so the path starts at the first free
+# point on the way towards the apple, within 0.25 m.
+connect:
+  max_candidates: 3
+  start_search_m: 0.25
 
 heartbeat_hz: 4
 status_hz: 2

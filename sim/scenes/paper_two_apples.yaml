@@ -35,7 +35,10 @@ leaf_clusters:
 # The harvest bin (an open box on the ground; released apples above it land in it): beside the
 # Grasp arm, away from the tree, where the Grasp arm reaches 0.25 m above its rim.
 bin:
-  centre: [-0.75, -0.85, 0.15]   # m, world
+  # In front of the Grasp arm's pedestal (0.16 m clear of its 0.09 m post), its tree-side edge at
+  # x = -0.14 (the trunk stands at x = 0): a held apple reaches it by a ~90 deg turn of the shoulder, not
+  # the old ~150 deg swing behind the arm (deploy/config/grasp_arm.yaml bin_drop_xyz).
+  centre: [-0.34, -0.72, 0.15]   # m, world
   size_m: [0.4, 0.4, 0.3]        # outer extents x, y, z
 
 backdrop:

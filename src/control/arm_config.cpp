@@ -140,7 +140,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   const YAML::Node root = loadYaml(yaml_text, source);
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
-                         "detector", "scan_viewpoints_deg", "bin_q_deg", "motion", "grasp", "heartbeat_hz",
+                         "detector", "scan_viewpoints_deg", "bin_q_deg", "bin_drop_xyz", "motion", "grasp", "connect", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -166,12 +166,23 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (root["initial_q_deg"]) c.initial_q = r.jointsDeg(root["initial_q_deg"], "initial_q_deg");
 
   if (const YAML::Node d = r.map(root, "detector", "detector")) {
-    r.checkKeys(d, "detector.", {"model", "weights", "confidence", "nms", "threads"});
+    r.checkKeys(d, "detector.",
+                {"model", "weights", "confidence", "nms", "threads", "max_range_m", "min_observation_score",
+                 "scan_min_views", "confirm_distance_m", "confirm_diameter_m"});
     c.detector.model = r.text(d, "model", "detector.model", "models/yolo/apple.cfg");
     c.detector.weights = r.text(d, "weights", "detector.weights", "");
     c.detector.confidence = r.number(d, "confidence", "detector.confidence", 0.25, 0.0, 1.0, true);
     c.detector.nms = r.number(d, "nms", "detector.nms", 0.45, 0.0, 1.0, true);
     c.detector.threads = static_cast<int>(r.number(d, "threads", "detector.threads", 1, 0, 64));
+    c.detector.max_range_m = r.number(d, "max_range_m", "detector.max_range_m", 0.0, 0.0, 20.0);
+    c.detector.min_observation_score =
+        r.number(d, "min_observation_score", "detector.min_observation_score", 0.0, 0.0, 1.0);
+    c.detector.scan_min_views =
+        static_cast<int>(r.number(d, "scan_min_views", "detector.scan_min_views", 1, 1, 20));
+    c.detector.confirm_distance_m =
+        r.number(d, "confirm_distance_m", "detector.confirm_distance_m", 0.04, 0.0, 0.5, true);
+    c.detector.confirm_diameter_m =
+        r.number(d, "confirm_diameter_m", "detector.confirm_diameter_m", 0.015, 0.0, 0.2, true);
   } else {
     c.detector.model = "models/yolo/apple.cfg";
   }
@@ -190,6 +201,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   } else {
     c.bin_q = r.jointsDeg(root["bin_q_deg"], "bin_q_deg");
   }
+  if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
 
   if (const YAML::Node m = r.map(root, "motion", "motion")) {
     r.checkKeys(m, "motion.", {"velocity_scale", "acceleration_rad_s2", "rest_velocity_rad_s", "arrival_tolerance_rad",
@@ -221,6 +233,13 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     s.servo_converged_m =
         r.number(g, "servo_converged_m", "grasp.servo_converged_m", s.servo_converged_m, 0.0, 0.1, true);
     s.grip_timeout_s = r.number(g, "grip_timeout_s", "grasp.grip_timeout_s", s.grip_timeout_s, 0.0, 30.0, true);
+  }
+  if (const YAML::Node k = r.map(root, "connect", "connect")) {
+    r.checkKeys(k, "connect.", {"max_candidates", "start_search_m"});
+    c.connect.max_candidates =
+        static_cast<int>(r.number(k, "max_candidates", "connect.max_candidates", c.connect.max_candidates, 1, 100));
+    c.connect.start_search_m =
+        r.number(k, "start_search_m", "connect.start_search_m", c.connect.start_search_m, 0.0, 1.0);
   }
   c.heartbeat_hz = r.number(root, "heartbeat_hz", "heartbeat_hz", c.heartbeat_hz, 0.5, 100.0);
   c.status_hz = r.number(root, "status_hz", "status_hz", c.status_hz, 2.0, 100.0);

@@ -1,5 +1,6 @@
 #include "coharvest/control/arm_skills.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -162,6 +163,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     m.reason = what + ": " + std::string(planning::toString(move.status)) + (move.reason.empty() ? "" : " (" + move.reason + ")");
     return m;
   }
+  m.planned = true;
   const double start = driver_.now();
   const double duration = move.trajectory.segments.empty() ? 0.0 : move.trajectory.duration();
   if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
@@ -178,6 +180,11 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       const bool still = !j->velocity_known || j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
       if (arrived && still) {
         m.ok = true;
+        std::ostringstream t;
+        t.precision(2);
+        t << std::fixed << (timings_.empty() ? "" : "; ") << what.substr(0, what.find(" (")) << " " << duration << "/"
+          << driver_.now() - start << " s";
+        timings_ += t.str();
         return m;
       }
     }
@@ -291,6 +298,7 @@ const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eige
 
 SkillOutcome ArmSkills::run(const ArmTask& task) {
   task_id_ = task.id;
+  timings_.clear();
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
     case SkillKind::kMoveAlong: return moveAlong(task);
@@ -311,6 +319,7 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
 
 SkillOutcome ArmSkills::scan(const ArmTask&) {
   int observed = 0;
+  std::vector<PerceivedFrame> seen;  // held back for confirmation when scan_min_views > 1
   std::size_t apples = 0;
   std::string skipped;
   for (std::size_t i = 0; i < config_.scan_viewpoints.size(); ++i) {
@@ -329,16 +338,51 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
       skipped += (skipped.empty() ? "" : "; ") + what + ": " + reason;
       continue;
     }
-    publishAtViewpoint(*frame);
+    if (config_.detector.scan_min_views > 1) {
+      seen.push_back(*frame);
+    } else {
+      publishAtViewpoint(*frame);
+      apples += frame->apples.size();
+    }
     ++observed;
-    apples += frame->apples.size();
   }
   if (observed == 0) return fail("no scan viewpoint could be observed: " + skipped);
+  std::size_t unconfirmed = 0;
+  for (PerceivedFrame& frame : seen) {
+    std::vector<LocatedApple> confirmed;
+    for (const LocatedApple& apple : frame.apples) {
+      int views = 0;
+      for (const PerceivedFrame& other : seen) {
+        for (const LocatedApple& o : other.apples) {
+          // A partly hidden apple is localized near the right place with the wrong size; the
+          // coordinator would not fuse it with the apple's node (sizes must agree) and makes a
+          // second node. Agreeing sightings must agree on the size too.
+          if ((o.position_world - apple.position_world).norm() <= config_.detector.confirm_distance_m &&
+              std::abs(o.diameter_m - apple.diameter_m) <= config_.detector.confirm_diameter_m) {
+            ++views;
+            break;
+          }
+        }
+      }
+      if (views >= config_.detector.scan_min_views) {
+        confirmed.push_back(apple);
+      } else {
+        ++unconfirmed;
+      }
+    }
+    frame.apples = std::move(confirmed);
+    publishAtViewpoint(frame);
+    apples += frame.apples.size();
+  }
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();
   o.reason = std::to_string(observed) + "/" + std::to_string(config_.scan_viewpoints.size()) + " viewpoints, " +
-             std::to_string(apples) + " apple observation(s)" + (skipped.empty() ? "" : "; skipped: " + skipped);
+             std::to_string(apples) + " apple observation(s)" +
+             (unconfirmed > 0 ? ", " + std::to_string(unconfirmed) + " seen from fewer than " +
+                                    std::to_string(config_.detector.scan_min_views) + " viewpoints left out"
+                              : "") +
+             (skipped.empty() ? "" : "; skipped: " + skipped);
   if (const auto g = driver_.gripper()) o.holding_apple = g->holding;
   return o;
 }
@@ -352,7 +396,24 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
     if (task.target) goal = lookAtPose(task.waypoints[i], *task.target, now.linear());
     const std::string what = "waypoint " + std::to_string(i + 1) + "/" + std::to_string(task.waypoints.size()) + " " +
                              fmt(task.waypoints[i]);
-    const Motion m = moveToPose(goal, what);
+    Motion m = moveToPose(goal, what);
+    if (task.target && !m.ok && !m.aborted && !m.planned) {
+      // Looking at the apple from a waypoint on the far side of the shoulder can ask the wrist
+      // for the impossible (In-Image paths start wherever the Grasp arm was). Half-way to the
+      // look, then the tool as it is: the last waypoint's look is what the approach needs, and
+      // the approach re-aims from wherever it starts.
+      Eigen::Isometry3d half = goal;
+      half.linear() = Eigen::Quaterniond(now.linear()).slerp(0.5, Eigen::Quaterniond(goal.linear())).toRotationMatrix();
+      Eigen::Isometry3d kept = now;
+      kept.translation() = task.waypoints[i];
+      for (const Eigen::Isometry3d& alternative : {half, kept}) {
+        Motion retry = moveToPose(alternative, what);
+        if (retry.ok || retry.aborted || retry.planned) {
+          m = std::move(retry);
+          break;
+        }
+      }
+    }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);
     std::string reason;
@@ -392,13 +453,28 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   Eigen::Vector3d centre = seen->position_world;
   double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m : seen->diameter_m);
   // Approach along the camera's line of sight: the side of the apple the camera sees is free.
-  const Eigen::Vector3d axis = (centre - frame->world_T_camera.translation()).normalized();
-  Eigen::Matrix3d reference = poses_.worldTTcp(currentJoints()).linear();
+  // At the end of an In-Image path the camera (8.5 cm off the tool axis) may look at the apple
+  // from a side the arm cannot reach round; the line from the cup, which the path brought here
+  // through free space, and the line from the shoulder come next.
+  const Eigen::Isometry3d tcp_now = poses_.worldTTcp(currentJoints());
+  // The shoulder axis is DH d1 = 0.089159 m above the Base frame (shared/data/ur5/params.md).
+  const Eigen::Vector3d shoulder = config_.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
+  std::vector<Eigen::Vector3d> axes{(centre - frame->world_T_camera.translation()).normalized()};
+  if ((centre - tcp_now.translation()).norm() > radius) axes.push_back((centre - tcp_now.translation()).normalized());
+  axes.push_back((centre - shoulder).normalized());
+  Eigen::Vector3d axis = axes.front();
+  Eigen::Matrix3d reference = tcp_now.linear();
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
-    const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
-    const Motion m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
+    Motion m;
+    for (std::size_t a = 0; a < (iteration == 0 ? axes.size() : 1); ++a) {
+      if (iteration == 0) axis = axes[a];
+      const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
+      m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
+      if (m.ok || m.aborted || m.planned) break;
+    }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);
+    const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
     reference = pre.linear();
     if (iteration == config_.grasp.servo_iterations) break;
     // Visual servo: re-localize the target on the live frame from here, re-aim while it moves.
@@ -435,8 +511,19 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     return fail("grasp: the cup did not seal within " + std::to_string(config_.grasp.grip_timeout_s) +
                 " s at " + fmt(contact.translation()) + " (apple centre " + fmt(centre) + ")");
   }
-  const Eigen::Isometry3d back = lookAtPose(contact.translation() - axis * config_.grasp.pull_back_m, centre, reference);
-  const Motion pull = moveToPose(back, "pull back " + fmt(back.translation()));
+  // Straight back along the approach first; near the edge of the reach (an apple reached by an
+  // In-Image path) that may have no IK, so shorter pulls and the pull towards the shoulder
+  // follow: the stem breaks within a few centimetres of travel.
+  const Eigen::Vector3d towards_shoulder = (shoulder - contact.translation()).normalized();
+  Motion pull;
+  for (const double distance : {config_.grasp.pull_back_m, 0.66 * config_.grasp.pull_back_m, 0.4 * config_.grasp.pull_back_m}) {
+    for (const Eigen::Vector3d& direction : {Eigen::Vector3d(-axis), towards_shoulder}) {
+      const Eigen::Isometry3d back = lookAtPose(contact.translation() + direction * distance, centre, reference);
+      pull = moveToPose(back, "pull back " + fmt(back.translation()));
+      if (pull.ok || pull.aborted || pull.planned) break;
+    }
+    if (pull.ok || pull.aborted || pull.planned) break;
+  }
   if (pull.aborted) return aborted(pull.reason);
   if (!pull.ok) return fail(pull.reason);
   const auto g = driver_.gripper();
@@ -469,7 +556,16 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
-  const Motion to_bin = moveToJoints(config_.bin_q, "to the bin");
+  Motion to_bin;
+  if (config_.bin_drop_xyz) {
+    // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
+    // place matters, so the tool keeps its orientation and the move stays short.
+    Eigen::Isometry3d drop = poses_.worldTTcp(left);
+    drop.translation() = *config_.bin_drop_xyz;
+    to_bin = moveToPose(drop, "to the bin drop point " + fmt(drop.translation()));
+  } else {
+    to_bin = moveToJoints(config_.bin_q, "to the bin");
+  }
   if (to_bin.aborted) return aborted(to_bin.reason);
   if (!to_bin.ok) return fail(to_bin.reason);
   driver_.setVacuum(false);
@@ -510,6 +606,7 @@ SkillOutcome ArmSkills::retreat(const ArmTask&) {
 
 SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& proposal) {
   task_id_ = task.id;
+  timings_.clear();
   proposal = PathProposalResult{};
   if (task.green_positions.empty() || task.green_positions.size() != task.green_ids.size()) {
     proposal.reason = "the request names no green nodes (or ids and positions differ in length)";
@@ -523,7 +620,9 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     return fail(proposal.reason);
   }
   std::string tried;
-  for (std::size_t c = 0; c < ranked.candidates.size(); ++c) {
+  const std::size_t candidates =
+      std::min(ranked.candidates.size(), static_cast<std::size_t>(std::max(1, config_.connect.max_candidates)));
+  for (std::size_t c = 0; c < candidates; ++c) {
     const planning::PositioningCandidate& candidate = ranked.candidates[c];
     const std::string what = "candidate " + std::to_string(c + 1);
     const Motion m = moveToJoints(candidate.search_arm_joints, what);
@@ -553,7 +652,21 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     // The apple itself is occupied in the depth image: aim just in front of its visible surface.
     const double radius = positioning.config().node_radius_m;
     const Eigen::Vector3d goal = blue - blue.normalized() * (radius + planner.config().clearance_m + 0.01);
-    const planning::InImagePlanResult plan = planner.plan(green, goal, static_cast<std::uint32_t>(task.id));
+    Eigen::Vector3d start = green;
+    const double to_goal = (goal - green).norm();
+    if (planner.check(green) != planning::StateCheck::kFree && to_goal > 1e-6) {
+      // At most half way: beyond that the "start" would be the apple's neighbourhood.
+      const double limit = std::min(config_.connect.start_search_m, 0.5 * to_goal);
+      const Eigen::Vector3d direction = (goal - green) / to_goal;
+      for (double d = 0.01; d <= limit + 1e-9; d += 0.01) {
+        const Eigen::Vector3d p = green + direction * d;
+        if (planner.check(p) == planning::StateCheck::kFree) {
+          start = p;
+          break;
+        }
+      }
+    }
+    const planning::InImagePlanResult plan = planner.plan(start, goal, static_cast<std::uint32_t>(task.id));
     if (!plan.found) {
       tried += (tried.empty() ? "" : "; ") + what + ": In-Image RRT-Connect: " + plan.reason;
       continue;
@@ -561,11 +674,18 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     proposal.found = true;
     proposal.start_node_id = task.green_ids[candidate.green_index];
     proposal.waypoints_world = planning::toWorld(plan.waypoints_camera, world_T_camera);
+    if (start != green) {
+      // The proposal begins at the green node: the cup leaves it straight for the free start.
+      proposal.waypoints_world.insert(proposal.waypoints_world.begin(), task.green_positions[candidate.green_index]);
+    }
     SkillOutcome o;
     o.result = SkillResult::kSucceeded;
     o.reached_location = tcpNow();
+    std::ostringstream shifted;
+    shifted.precision(2);
+    if (start != green) shifted << std::fixed << ", started " << (start - green).norm() << " m towards the apple (the green node is hidden)";
     o.reason = "path of " + std::to_string(proposal.waypoints_world.size()) + " waypoint(s) from node " +
-               std::to_string(proposal.start_node_id) + " via " + what;
+               std::to_string(proposal.start_node_id) + " via " + what + shifted.str();
     return o;
   }
   proposal.reason = "no candidate gave a path: " + tried;

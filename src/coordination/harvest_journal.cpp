@@ -191,6 +191,7 @@ void HarvestJournal::apply(const JournalRecord& record) {
     if (result.status != planning::ProposalStatus::kConnected) {
       throw std::invalid_argument("a path recorded as connected is now rejected: " + result.reason);
     }
+    progress_.connected_by_path.insert(target);
     progress_.last_time_s = time_s;
   } else if (kind == "picked") {
     const NodeId apple = fields.id();
@@ -292,6 +293,7 @@ planning::ProposalResult HarvestJournal::connectProposedPath(NodeId from, NodeId
       appendNumber(payload, waypoint.z());
     }
     record(payload);
+    progress_.connected_by_path.insert(target);
     progress_.last_time_s = time_s;
   }
   return result;

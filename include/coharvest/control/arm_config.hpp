@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,21 @@ struct DetectorSettings {
   double confidence = 0.25;       ///< (0, 1)
   double nms = 0.45;              ///< (0, 1]
   int threads = 1;                ///< OpenCV threads, >= 0 (0: OpenCV's default)
+  /// Apples localized farther than this from the camera are not published as observations
+  /// (0: no limit). The scenes' backdrop rows of trees are 2-3 m away, out of either arm's
+  /// reach: their fruit (and the detector's false positives there) would only become graph
+  /// nodes that no path can reach.
+  double max_range_m = 0.0;
+  /// Observations below this detector score are not published (the boxes still go out on
+  /// rt/<arm>/detections): a weak box makes a node the coordinator spends commands on.
+  double min_observation_score = 0.0;
+  /// SCAN publishes an apple only when at least this many of its viewpoints saw one within
+  /// `confirm_distance_m` of it (1: every sighting). A real apple is seen from neighbouring
+  /// viewpoints at the same place; a false positive (a leaf in a lucky light) rarely is twice.
+  /// With more than 1 the scan's observations go out together at its end.
+  int scan_min_views = 1;
+  double confirm_distance_m = 0.04;  ///< the localization error's maximum is ~1.5 cm in the sim
+  double confirm_diameter_m = 0.015;  ///< ... and their diameters differ by at most this (m)
 };
 
 /// How commands move the arm and when it counts as arrived / at rest.
@@ -47,6 +63,18 @@ struct GraspSettings {
   double grip_timeout_s = 2.0;      ///< vacuum on -> holding, and vacuum off -> released
 };
 
+/// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).
+struct ConnectSettings {
+  /// Camera poses tried, best ranked first. Each costs a move and a look (~2-3 s of sim time);
+  /// the coordinator gives the whole request 120 s.
+  int max_candidates = 3;
+  /// The green node is where the Grasp arm's cup is: in the Search arm's depth image that point
+  /// lies behind the Grasp arm's own wrist and camera, never free. The path starts instead at
+  /// the first free point on the way from it towards the apple, at most this far (m); the
+  /// proposal keeps the green node as its first waypoint, the cup moving forward off it.
+  double start_search_m = 0.25;
+};
+
 /// Everything an arm process is configured with (deploy/config/<role>_arm.yaml). Loaded and
 /// validated at start: a bad field is a core::InputError naming the file, the field and the fix.
 struct ArmConfig {
@@ -61,8 +89,12 @@ struct ArmConfig {
   DetectorSettings detector;
   std::vector<core::JointVector6> scan_viewpoints;  ///< rad (the file gives degrees)
   core::JointVector6 bin_q = core::JointVector6::Zero();  ///< rad (the file gives degrees)
+  /// PLACE releases with the TCP here (world, m), the tool kept as it left the apple: a short
+  /// move over a bin that stands near the picking poses. Unset: PLACE goes to bin_q.
+  std::optional<Eigen::Vector3d> bin_drop_xyz;
   MotionSettings motion;
   GraspSettings grasp;
+  ConnectSettings connect;
   double heartbeat_hz = 4.0;
   double status_hz = 2.0;
 };

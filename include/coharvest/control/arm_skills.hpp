@@ -95,6 +95,9 @@ class ArmSkills {
   /// Any thread: the running command stops the arm and ends kAborted. Sticky until clearAbort().
   void requestAbort() { abort_.store(true); }
   void clearAbort() { abort_.store(false); }
+  /// The control thread, after run()/connect(): each motion of the last command as
+  /// "what planned/took s" (driver clock), for the log that sizes the coordinator's timeouts.
+  [[nodiscard]] const std::string& motionTimings() const { return timings_; }
   [[nodiscard]] bool abortRequested() const { return abort_.load(); }
 
   /// The TCP now (world), from the driver's joints.
@@ -109,6 +112,7 @@ class ArmSkills {
   struct Motion {
     bool ok = false;
     bool aborted = false;
+    bool planned = false;  ///< a trajectory was sent (false: IK or the planner refused the goal)
     std::string reason;
   };
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what);
@@ -136,6 +140,7 @@ class ArmSkills {
   planning::JointSpacePlanner planner_;
   std::atomic<bool> abort_{false};
   std::uint64_t task_id_ = 0;  ///< the command the trajectories sent belong to
+  std::string timings_;
 };
 
 }  // namespace coharvest::control

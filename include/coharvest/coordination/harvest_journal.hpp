@@ -29,6 +29,9 @@ struct HarvestProgress {
   /// Target of the Grasp arm's latest approach_and_grasp command: the apple in its cup when it
   /// reports holding one after a crash (kNoNode before the first approach).
   planning::NodeId grasp_target = planning::kNoNode;
+  /// Apple nodes a Search-arm path (In-Image RRT-Connect) connected to the Grasp arm's
+  /// subgraph. Kept here because the graph forgets the proposal once the node turns red.
+  std::set<planning::NodeId> connected_by_path;
   double last_time_s = 0.0;                           ///< latest time stamp recorded
 };
 

@@ -201,8 +201,17 @@ struct ArmNode::Impl {
     pose.orientation().z(q.z());
     pose.orientation().w(q.w());
     msg.camera_pose(pose);
+    std::size_t filtered = 0;
+    std::ostringstream scores;
     for (const control::LocatedApple& a : v.frame.apples) {
       if (!(a.diameter_m > 0.0) || !a.position_world.allFinite()) continue;
+      const double range = (a.position_world - v.frame.world_T_camera.translation()).norm();
+      if ((config.detector.max_range_m > 0.0 && range > config.detector.max_range_m) ||
+          a.detection.score < config.detector.min_observation_score) {
+        ++filtered;
+        continue;
+      }
+      scores << " " << std::setprecision(2) << a.detection.score << "/d" << std::setprecision(3) << a.diameter_m;
       m::AppleObservation o;
       o.position(point(a.position_world));
       o.diameter(a.diameter_m);
@@ -221,6 +230,8 @@ struct ArmNode::Impl {
     for (const auto& a : msg.apples()) {
       s << " [" << a.position().x() << ", " << a.position().y() << ", " << a.position().z() << "]";
     }
+    s << " score/diameter" << scores.str();
+    if (filtered > 0) s << "; " << filtered << " left out (beyond detector.max_range_m or below min_observation_score)";
     log(s.str());
   }
 
@@ -373,6 +384,7 @@ struct ArmNode::Impl {
 
   void runCommand(const control::ArmTask& task) {
     const auto start = std::chrono::steady_clock::now();
+    const double start_sim = driver.now();
     log("command " + std::to_string(task.id) + " " + control::toString(task.kind) + " started");
     setStatus(Status{m::ARM_STATE_EXECUTING, task.id, m::COMMAND_RESULT_RUNNING, "", false, std::nullopt});
     control::SkillOutcome outcome;
@@ -382,11 +394,12 @@ struct ArmNode::Impl {
       outcome.result = control::SkillResult::kFailed;
       outcome.reason = std::string("internal error: ") + e.what();
     }
-    finish(task.id, control::toString(task.kind), outcome, start);
+    finish(task.id, control::toString(task.kind), outcome, start, start_sim);
   }
 
   void runConnect(const control::ConnectTask& task) {
     const auto start = std::chrono::steady_clock::now();
+    const double start_sim = driver.now();
     log("path request " + std::to_string(task.id) + " for apple node " + std::to_string(task.apple_node_id) +
         " started (" + std::to_string(task.green_ids.size()) + " green node(s))");
     setStatus(Status{m::ARM_STATE_EXECUTING, task.id, m::COMMAND_RESULT_RUNNING, "", false, std::nullopt});
@@ -411,11 +424,11 @@ struct ArmNode::Impl {
       }
       proposal_pub->publish(msg);
     }
-    finish(task.id, "CONNECT", outcome, start);
+    finish(task.id, "CONNECT", outcome, start, start_sim);
   }
 
   void finish(std::uint64_t id, const std::string& kind, const control::SkillOutcome& outcome,
-              std::chrono::steady_clock::time_point start) {
+              std::chrono::steady_clock::time_point start, double start_sim) {
     Status s;
     s.state = m::ARM_STATE_IDLE;
     s.id = id;
@@ -434,8 +447,9 @@ struct ArmNode::Impl {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::ostringstream line;
     line << "command " << id << " " << kind << " ended " << control::toString(outcome.result) << " after "
-         << std::setprecision(2) << std::fixed << wall << " s wall: " << outcome.reason
+         << std::setprecision(2) << std::fixed << driver.now() - start_sim << " s sim (" << wall << " s wall): " << outcome.reason
          << (outcome.target_absent ? " [target absent]" : "") << (outcome.holding_apple ? " [holding]" : "");
+    if (!skills.motionTimings().empty()) line << " | motions planned/took: " << skills.motionTimings();
     log(line.str());
   }
 

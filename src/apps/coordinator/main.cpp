@@ -176,7 +176,7 @@ void writeReport(const std::filesystem::path& dir, const c::HarvestJournal& jour
   // Picked after the Search arm's In-Image RRT-Connect path connected them (seed paper's B).
   int via_search_path = 0;
   for (const coharvest::planning::NodeId id : journal.progress().picked) {
-    if (journal.graph().node(id).proposed_approach != coharvest::planning::kNoNode) ++via_search_path;
+    if (journal.progress().connected_by_path.count(id) != 0) ++via_search_path;
   }
   summary["picks_via_search_path"] = via_search_path;
   summary["last_command_id"] = journal.progress().last_command_id;
@@ -194,7 +194,14 @@ int run(const Options& options) {
   if (!std::isfinite(options.heartbeat_timeout_s) || options.heartbeat_timeout_s <= 0.0) {
     throw CLI::ValidationError("--heartbeat-timeout-s", "must be > 0 seconds");
   }
-  c::HarvestJournal journal(options.journal, coharvest::planning::SphericalShellWorkspace::ur5(setup.base).predicate());
+  // SphericalShellWorkspace::ur5 bounds the flange (the UR5's 0.85 m reach); the vacuum cup's
+  // TCP is 0.16 m beyond it (models/ur5/ur5.urdf, joint gripper-tcp), so an apple centre that
+  // far further out can still be touched. Unreachable apples inside this shell are caught by the
+  // arm's IK and abandoned after max_pick_attempts.
+  constexpr double kFlangeToTcpM = 0.16;
+  coharvest::planning::SphericalShellWorkspace workspace = coharvest::planning::SphericalShellWorkspace::ur5(setup.base);
+  workspace.outer_radius_m += kFlangeToTcpM;
+  c::HarvestJournal journal(options.journal, workspace.predicate());
   const c::RecoveryReport& recovery = journal.recovery();
   log("journal " + options.journal + ": " + std::to_string(recovery.records_replayed) + " record(s) replayed, " +
       std::to_string(journal.graph().nodeCount()) + " node(s), " + std::to_string(journal.progress().picked.size()) +

@@ -269,7 +269,7 @@ TEST_F(ArmSim, ApproachGraspsAppleAAndPlaceReleasesItOverTheBin) {
   ASSERT_EQ(grasped->result(), m::COMMAND_RESULT_SUCCEEDED) << grasped->error_text();
   EXPECT_TRUE(grasped->holding_apple());
   send(11, m::ARM_COMMAND_TYPE_PLACE);
-  // PLACE swings the arm ~150 deg to the bin and back: ~25 s wall when the machine is quiet.
+  // PLACE turns the arm ~90 deg to the bin drop point and back: ~10 s wall when the machine is quiet.
   const std::optional<m::ArmStatus> placed = finalStatus(11, 600s);
   ASSERT_TRUE(placed.has_value()) << "no final status for PLACE";
   EXPECT_EQ(placed->result(), m::COMMAND_RESULT_SUCCEEDED) << placed->error_text();

@@ -11,10 +11,11 @@ endif()
 set(_isolated ${PROJECT_SOURCE_DIR}/test/integration/transport/run_isolated.sh)
 # name | scenario | launcher sim-time limit (s) | ctest limit (s)
 set(_hil_scenarios
+  "paper_two_apples|paper_two_apples|600|1800"
   "bad_scene|bad_scene|60|300"
-  "missing_model|missing_model|60|400")
-# run_scenario.py also knows paper_two_apples, kill_coordinator and kill_grasp_arm; they are
-# registered once the Search arm connects apple B and the arm recovers to its last node.
+  "missing_model|missing_model|60|400"
+  "kill_coordinator|kill_coordinator|900|2400"
+  "kill_grasp_arm|kill_grasp_arm|900|2400")
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)

@@ -66,6 +66,9 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {replaced("bin_q_deg: [-150, -100, 100, -90, -90, 0]", "bin_q_deg: [-150, -100, 100, -90, -90, 900]"),
        "'bin_q_deg'"},
       {replaced("confidence: 0.3", "confidence: 1.5"), "'detector.confidence'"},
+      {replaced("confidence: 0.3", "confidence: 0.3, max_range_m: -1"), "'detector.max_range_m'"},
+      {replaced("confidence: 0.3", "confidence: 0.3, min_observation_score: 2"), "'detector.min_observation_score'"},
+      {kValid + "bin_drop_xyz: [-0.4, -0.7]\n", "'bin_drop_xyz'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: fast"), "'motion.velocity_scale'"},
       {replaced("standoff_m: 0.1", "standof_m: 0.1"), "'grasp.standof_m'"},
       {kValid + "colour: red\n", "'colour'"},
@@ -85,6 +88,33 @@ TEST(ArmConfigTest, ShippedConfigsLoad) {
   EXPECT_EQ(search.role, ArmRole::kSearch);
   EXPECT_GE(grasp.scan_viewpoints.size(), 2U);
   EXPECT_GE(search.scan_viewpoints.size(), 2U);
+}
+
+TEST(ArmConfigTest, ShippedGraspConfigDropsOverTheScenesBin) {
+  const std::filesystem::path root(COHARVEST_SOURCE_DIR);
+  const ArmConfig grasp = loadArmConfig(root / "deploy" / "config" / "grasp_arm.yaml");
+  ASSERT_TRUE(grasp.bin_drop_xyz.has_value());
+  // The held apple hangs ~4.5 cm ahead of the TCP; the 0.4 m bin leaves 0.2 m either way.
+  for (const char* scene : {"paper_two_apples.yaml", "orchard_row.yaml"}) {
+    std::ifstream in(root / "sim" / "scenes" / scene);
+    std::string line;
+    bool found = false;
+    while (std::getline(in, line)) {
+      if (line.find("centre: [-0.34, -0.72, 0.15]") != std::string::npos) found = true;
+    }
+    EXPECT_TRUE(found) << scene << ": the bin moved; update bin_drop_xyz in deploy/config/grasp_arm.yaml";
+  }
+  EXPECT_NEAR(grasp.bin_drop_xyz->x() + 0.045, -0.34, 0.1);
+  EXPECT_NEAR(grasp.bin_drop_xyz->y(), -0.72, 0.1);
+  EXPECT_GT(grasp.bin_drop_xyz->z(), 0.3 + 0.1);
+}
+
+TEST(ArmConfigTest, DetectorFiltersDefaultOffAndParse) {
+  EXPECT_EQ(parseArmConfig(kValid, "arm.yaml").detector.max_range_m, 0.0);
+  const ArmConfig c = parseArmConfig(
+      replaced("confidence: 0.3", "confidence: 0.3, max_range_m: 1.6, min_observation_score: 0.35"), "arm.yaml");
+  EXPECT_DOUBLE_EQ(c.detector.max_range_m, 1.6);
+  EXPECT_DOUBLE_EQ(c.detector.min_observation_score, 0.35);
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

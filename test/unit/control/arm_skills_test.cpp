@@ -76,6 +76,27 @@ TEST(ArmSkillsTest, ScanVisitsEveryViewpointAndPublishesItsObservationsAtRest) {
   EXPECT_EQ(rig.driver.trajectories.size(), 2U);
 }
 
+TEST(ArmSkillsTest, ScanWithConfirmationLeavesOutAnAppleSeenFromOneViewpointOnly) {
+  ArmConfig config = graspConfig();
+  config.detector.scan_min_views = 2;
+  Rig rig(config);
+  const Eigen::Vector3d ghost(0.17, -0.22, 1.33);
+  rig.perception.apples = {kAppleA, ghost};
+  // The ghost is in the first viewpoint's frame only; A is in both.
+  rig.driver.on_wait = [&](double) {
+    if (rig.perception.calls >= 1) rig.perception.apples = {kAppleA + Eigen::Vector3d(0.01, 0.0, 0.0)};
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{13, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_EQ(rig.observations.size(), 2U);
+  for (const ViewpointObservation& v : rig.observations) {
+    EXPECT_TRUE(v.at_viewpoint);
+    ASSERT_EQ(v.frame.apples.size(), 1U);
+    EXPECT_LT((v.frame.apples.front().position_world - kAppleA).norm(), 0.02);
+  }
+  EXPECT_NE(outcome.reason.find("1 seen from fewer than 2 viewpoints"), std::string::npos) << outcome.reason;
+}
+
 TEST(ArmSkillsTest, MoveToAnUnreachableWaypointFailsWithoutSendingATrajectory) {
   Rig rig;
   ArmTask task{2, SkillKind::kMoveAlong, {Eigen::Vector3d(2.0, 2.0, 1.0)}, kAppleA, 0.08};
@@ -181,6 +202,30 @@ TEST(ArmSkillsTest, PlaceReleasesOverTheBinAndReturnsToThePoseItLeft) {
   ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
   EXPECT_FALSE(rig.driver.gripper()->holding);
   EXPECT_EQ(rig.driver.trajectories.size(), 2U);
+  EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
+}
+
+TEST(ArmSkillsTest, PlaceAtADropPointReleasesThereWithTheToolAsItWas) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  Rig rig(config);
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Isometry3d before = poses.worldTTcp(rig.config.initial_q);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  std::optional<Eigen::Isometry3d> released_at;
+  rig.driver.on_wait = [&](double) {
+    if (!released_at && !rig.driver.vacuum_commands.empty() && !rig.driver.vacuum_commands.back()) {
+      released_at = poses.worldTTcp(rig.driver.joints()->position);
+    }
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{12, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_TRUE(released_at.has_value()) << "the vacuum was never switched off";
+  EXPECT_LT((released_at->translation() - *config.bin_drop_xyz).norm(), 0.01);
+  // Only the place changed: a drop point is a short move, not a swing of every joint.
+  EXPECT_GT(released_at->linear().col(2).dot(before.linear().col(2)), 0.99);
+  EXPECT_FALSE(rig.driver.gripper()->holding);
   EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
 }
 

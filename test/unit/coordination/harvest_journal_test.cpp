@@ -33,6 +33,10 @@ std::string describe(const HarvestJournal& journal) {
   for (const auto& [id, reason] : progress.abandoned) {
     out << " " << id << ":" << reason;
   }
+  out << "\nconnected_by_path";
+  for (const NodeId id : progress.connected_by_path) {
+    out << " " << id;
+  }
   out << "\ncommand " << progress.last_command_id << "\n";
   for (const auto& [role, state] : progress.fsm_state) {
     out << "fsm " << toString(role) << " " << state << "\n";
@@ -112,6 +116,8 @@ TEST_F(HarvestJournalTest, RestartRebuildsExactlyTheSameState) {
   EXPECT_EQ(reopened.progress().last_command_id, 2U);
   EXPECT_EQ(reopened.progress().abandoned.at(2), "approach failed 3 times stem in the way");
   EXPECT_EQ(reopened.progress().fsm_state.at(ArmRole::kSearch), "planning");
+  // B (node 2) was connected by the Search arm's path; the restart must still know it.
+  EXPECT_EQ(reopened.progress().connected_by_path, std::set<NodeId>{2});
 }
 
 TEST_F(HarvestJournalTest, RecoversAConsistentStateWhereverTheCrashCut) {

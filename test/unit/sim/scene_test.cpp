@@ -104,7 +104,7 @@ TEST(LoadScene, ExplicitPoseAndJointsAreRead) {
 TEST(LoadScene, ShippedScenesPlaceTheBinExplicitlyBesideTheGraspArm) {
   for (const char* file : {"orchard_row.yaml", "paper_two_apples.yaml"}) {
     const SceneDescription scene = loadSceneFile(kScenes + file);
-    EXPECT_TRUE(scene.bin.centre.isApprox(Eigen::Vector3d(-0.75, -0.85, 0.15), 1e-12)) << file;
+    EXPECT_TRUE(scene.bin.centre.isApprox(Eigen::Vector3d(-0.34, -0.72, 0.15), 1e-12)) << file;
     EXPECT_TRUE(scene.bin.size.isApprox(Eigen::Vector3d(0.4, 0.4, 0.3), 1e-12)) << file;
     // On the ground, and away from the tree (trunk at the origin) further than the Grasp arm.
     EXPECT_NEAR(scene.bin.centre.z() - 0.5 * scene.bin.size.z(), 0.0, 1e-12) << file;
