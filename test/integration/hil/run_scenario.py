@@ -6,6 +6,9 @@ and that no child outlived the launcher. Python 3 standard library only; run it 
 test/integration/transport/run_isolated.sh (the children open DDS participants).
 
     run_scenario.py --launch BIN --source-dir DIR --work-dir DIR SCENARIO
+
+orchard_row_seedN runs sim/scenes/orchard_row.yaml with tree seed N; its sim-time bound is
+--timeout-s.
 """
 
 import argparse
@@ -19,7 +22,12 @@ import sys
 import threading
 import time
 
-SCENARIOS = ("paper_two_apples", "bad_scene", "missing_model", "kill_coordinator", "kill_grasp_arm")
+# orchard_row (issue 8) on two trees: the scene's own seed and one more.
+ORCHARD_ROW_SEEDS = (11, 12)
+SCENARIOS = ("paper_two_apples", "bad_scene", "missing_model", "kill_coordinator", "kill_grasp_arm") + tuple(
+    f"orchard_row_seed{seed}" for seed in ORCHARD_ROW_SEEDS)
+# Share of the reachable apples (ground truth) that must end in the bin.
+ORCHARD_ROW_MIN_PICK_RATE = 0.90
 
 
 class Failure(Exception):
@@ -253,6 +261,35 @@ def scenario_kill(args, run_dir, victim, moment, trigger):
           f"the journal records {len(picked)} pick(s) but only {report.get('apples_picked')} apple(s) are in the bin")
 
 
+def scenario_orchard_row(args, run_dir, seed):
+    """A generated tree of ~40 apples: >= 90 % of the reachable ones in the bin, no arm
+    collisions, no false picks, the coordinator finished within the sim-time bound."""
+    launch = Launch(launch_argv(args, run_dir, ["--seed", str(seed), "--camera-snapshots", "4"]),
+                    os.path.join(args.work_dir, "launch.out"))
+    code = launch.wait(args.wall_timeout_s + 120)
+    check_no_orphans(launch)
+    report = read_report(run_dir)
+    keys = ("exit_reason", "seed", "apples_total", "apples_reachable", "apples_picked", "apples_dropped",
+            "false_picks", "picks_via_search_path", "collisions", "mean_cycle_s", "sim_time_s", "wall_time_s",
+            "real_time_factor", "crashes")
+    print("report: " + json.dumps({k: report.get(k) for k in keys}), flush=True)
+    check(report.get("seed") == seed, f"report seed {report.get('seed')}, launched with {seed}")
+    check(report.get("exit_reason") == "finished",
+          f"exit_reason is {report.get('exit_reason')!r}, not 'finished' (sim-time bound {args.timeout_s:.0f} s)")
+    check(code == 0, f"coharvest_launch exit code {code}, expected 0")
+    sim_time = report.get("sim_time_s") or 0.0
+    check(sim_time <= args.timeout_s, f"sim time {sim_time:.1f} s over the bound {args.timeout_s:.0f} s")
+    reachable = report.get("apples_reachable") or 0
+    check(reachable > 0, f"apples_reachable {reachable}: the ground truth never arrived or the tree has none")
+    picked = report.get("apples_picked") or 0
+    check(picked >= ORCHARD_ROW_MIN_PICK_RATE * reachable,
+          f"{picked} of {reachable} reachable apples in the bin, under {ORCHARD_ROW_MIN_PICK_RATE:.0%}")
+    check(report.get("collisions") == 0, f"{report.get('collisions')} arm collision(s)")
+    check(report.get("false_picks") == 0, f"{report.get('false_picks')} false pick(s)")
+    check_nothing_repicked(run_dir)
+    check(os.path.exists(os.path.join(run_dir, "report.html")), "report.html was not written")
+
+
 def after_first_pick(launch, _log):
     return re.search(r"picked [1-9]\d*/", launch.text()) is not None
 
@@ -266,14 +303,16 @@ def main():
     parser.add_argument("--launch", required=True, help="the coharvest_launch binary")
     parser.add_argument("--source-dir", required=True, help="the project's source tree")
     parser.add_argument("--work-dir", required=True, help="scratch directory; the run directory is WORK/run")
-    parser.add_argument("--scene", help="default: SOURCE/sim/scenes/paper_two_apples.yaml")
+    parser.add_argument("--scene", help="default: SOURCE/sim/scenes/orchard_row.yaml for orchard_row_seedN, else paper_two_apples.yaml")
     parser.add_argument("--timeout-s", type=float, default=600.0, help="sim seconds for the launcher's --timeout-s")
     parser.add_argument("--wall-timeout-s", type=float, default=1500.0, help="the launcher's --wall-timeout-s")
     parser.add_argument("--rtf", type=float, default=1.0, help="the simulator's real-time factor")
     parser.add_argument("scenario", choices=SCENARIOS)
     args = parser.parse_args()
+    orchard_row = re.fullmatch(r"orchard_row_seed(\d+)", args.scenario)
     if args.scene is None:
-        args.scene = os.path.join(args.source_dir, "sim", "scenes", "paper_two_apples.yaml")
+        scene = "orchard_row.yaml" if orchard_row else "paper_two_apples.yaml"
+        args.scene = os.path.join(args.source_dir, "sim", "scenes", scene)
     shutil.rmtree(args.work_dir, ignore_errors=True)
     os.makedirs(args.work_dir)
     run_dir = os.path.join(args.work_dir, "run")
@@ -288,6 +327,8 @@ def main():
             scenario_kill(args, run_dir, "coordinator", "the first apple in the bin", after_first_pick)
         elif args.scenario == "kill_grasp_arm":
             scenario_kill(args, run_dir, "grasp_arm", "the Grasp arm's first approach_and_grasp", mid_approach)
+        elif orchard_row:
+            scenario_orchard_row(args, run_dir, int(orchard_row.group(1)))
     except Failure as failure:
         print(f"FAILED {args.scenario}: {failure} (run directory {run_dir}, logs in {run_dir}/logs)", flush=True)
         return 1

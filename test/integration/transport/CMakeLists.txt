@@ -91,3 +91,24 @@ add_test(NAME transport_flight_log_python
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(transport_flight_log_python PROPERTIES
   FIXTURES_REQUIRED coharvest_pyenv LABELS integration TIMEOUT 180)
+
+# The discovery-server profile against a real server (fastdds-tools' fast-discovery-server, what
+# `fastdds discovery` runs): two clients meet through it, and not while it is absent.
+find_program(COHARVEST_FAST_DISCOVERY_SERVER fast-discovery-server)
+if(COHARVEST_FAST_DISCOVERY_SERVER)
+  add_executable(discovery_server_test discovery_server_test.cpp)
+  target_include_directories(discovery_server_test PRIVATE ${PROJECT_SOURCE_DIR}/test/unit/transport)
+  target_link_libraries(discovery_server_test PRIVATE coharvest::transport GTest::gtest_main)
+  target_compile_definitions(discovery_server_test PRIVATE
+    COHARVEST_TRANSPORT_PEER="$<TARGET_FILE:transport_peer>"
+    COHARVEST_DISCOVERY_SERVER="${COHARVEST_FAST_DISCOVERY_SERVER}")
+  add_dependencies(discovery_server_test transport_peer)
+  coharvest_apply_warnings(discovery_server_test)
+  add_test(NAME transport_discovery_server COMMAND ${_isolated} $<TARGET_FILE:discovery_server_test>)
+  set_tests_properties(transport_discovery_server PROPERTIES
+    LABELS integration
+    TIMEOUT 180
+    ENVIRONMENT "COHARVEST_DDS_PROFILE=${_fastdds_profiles}/discovery_server.xml")
+else()
+  message(STATUS "transport_discovery_server: no fast-discovery-server (Debian fastdds-tools), test not added")
+endif()
