@@ -46,10 +46,11 @@ target_include_directories(coharvest_sim_world PUBLIC $<BUILD_INTERFACE:${CMAKE_
 # Same for the per-step code of the world: the 60 s hanging test runs 60 000 steps.
 target_compile_options(coharvest_sim_world PRIVATE $<$<CONFIG:Debug>:-O2>)
 
-# The pure parts of the streaming loop: trajectory following, publication schedules, pacing.
+# The pure parts of the streaming loop: trajectory following, publication schedules, pacing,
+# camera fault injection (dropped frames, depth holes).
 coharvest_add_library(sim_control
   LAYER sim
-  SOURCES src/sim_control.cpp
+  SOURCES src/sim_control.cpp src/fault_injection.cpp
   PUBLIC_DEPS coharvest::core Eigen3::Eigen)
 target_include_directories(coharvest_sim_control PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 

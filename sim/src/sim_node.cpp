@@ -8,11 +8,13 @@
 #include <deque>
 #include <iomanip>
 #include <mutex>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
 
+#include "coharvest/sim/fault_injection.hpp"
 #include "coharvest/sim/sim_control.hpp"
 #include "coharvest/transport/message_queue.hpp"
 #include "coharvest/transport/message_validation.hpp"
@@ -107,8 +109,14 @@ void checkRate(const char* option, double hz, bool may_be_zero) {
 /// at once where two cores are free. Frames are rendered in capture order.
 class FrameWorker {
  public:
-  FrameWorker(const SimWorld& world, core::D435CameraModel camera, transport::Publisher<m::RgbdFrame>& publisher)
-      : world_(world), renderer_(std::move(camera)), publisher_(publisher), thread_([this] { loop(); }) {}
+  FrameWorker(const SimWorld& world, core::D435CameraModel camera, transport::Publisher<m::RgbdFrame>& publisher,
+              std::size_t camera_index, CameraFaults faults)
+      : world_(world),
+        renderer_(std::move(camera)),
+        publisher_(publisher),
+        camera_index_(camera_index),
+        faults_(faults),
+        thread_([this] { loop(); }) {}
   ~FrameWorker() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -128,6 +136,23 @@ class FrameWorker {
     wake_.notify_all();
   }
 
+  /// Whether --drop-frames loses the camera's next frame. A lost frame takes its sequence
+  /// number (receivers see the gap) but is neither captured, rendered nor published: decided
+  /// on the loop's thread before capture, so it costs nothing.
+  bool dropsNext() {
+    // Only the loop's thread touches next_sequence_.
+    if (!dropsFrame(faults_, camera_index_, ++next_sequence_)) {
+      return false;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      jobs_.push_back(std::nullopt);
+      ++dropped_;
+    }
+    wake_.notify_all();
+    return true;
+  }
+
   /// Blocks until every submitted frame is published.
   void waitIdle() {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -143,6 +168,14 @@ class FrameWorker {
     std::lock_guard<std::mutex> lock(mutex_);
     return published_;
   }
+  [[nodiscard]] std::uint64_t dropped() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return dropped_;
+  }
+  [[nodiscard]] std::uint64_t applesHoled() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return apples_holed_;
+  }
 
  private:
   void loop() {
@@ -152,14 +185,25 @@ class FrameWorker {
       if (jobs_.empty()) {
         return;  // closing, nothing left
       }
-      FrameCapture capture = std::move(jobs_.front());
+      std::optional<FrameCapture> capture = std::move(jobs_.front());
       jobs_.pop_front();
+      if (!capture) {
+        ++sequence_;  // a dropped frame: its number is skipped
+        if (jobs_.empty()) {
+          idle_.notify_all();
+        }
+        continue;
+      }
       busy_ = true;
       lock.unlock();
-      publish(world_.renderCapture(capture, renderer_));
+      RgbdImage image = world_.renderCapture(*capture, renderer_);
+      const DepthHoleResult holes =
+          punchDepthHoles(faults_, image.frame.depth, image.frame.object_id, capture->frame_seed);
+      publish(std::move(image));
       lock.lock();
       busy_ = false;
       ++published_;
+      apples_holed_ += static_cast<std::uint64_t>(holes.apples_holed);
       if (jobs_.empty()) {
         idle_.notify_all();
       }
@@ -188,14 +232,19 @@ class FrameWorker {
   const SimWorld& world_;
   RgbdRenderer renderer_;
   transport::Publisher<m::RgbdFrame>& publisher_;
-  std::uint64_t sequence_ = 0;
+  std::size_t camera_index_;
+  CameraFaults faults_;
+  std::uint64_t sequence_ = 0;       // the worker's: the number of the frame it publishes
+  std::uint64_t next_sequence_ = 0;  // the loop's: frames scheduled so far, dropped ones included
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::condition_variable idle_;
-  std::deque<FrameCapture> jobs_;
+  std::deque<std::optional<FrameCapture>> jobs_;  // nullopt: a dropped frame
   bool busy_ = false;
   bool closing_ = false;
   std::uint64_t published_ = 0;
+  std::uint64_t dropped_ = 0;
+  std::uint64_t apples_holed_ = 0;
   std::thread thread_;  // last: starts after the members it uses exist
 };
 
@@ -254,6 +303,7 @@ struct SimNode::Impl {
     if (!std::isfinite(options.duration_s) || options.duration_s < 0.0) {
       throw std::invalid_argument("--duration-s must be >= 0 s (0: run until SIGINT/SIGTERM)");
     }
+    options.faults.validate();
     transport::ParticipantOptions participant_options;
     participant_options.profile_file = options.profile_file;
     participant_options.domain_id = options.domain_id;
@@ -475,9 +525,17 @@ struct SimNode::Impl {
     logStartup();
     std::array<std::unique_ptr<FrameWorker>, 2> frames;
     for (const ArmRole role : kArmRoles) {
-      frames[armIndex(role)] = std::make_unique<FrameWorker>(world, camera_model, *arms[armIndex(role)].camera);
+      frames[armIndex(role)] = std::make_unique<FrameWorker>(world, camera_model, *arms[armIndex(role)].camera,
+                                                             armIndex(role), options.faults);
     }
     const auto frames_published = [&frames] { return frames[0]->published() + frames[1]->published(); };
+    const auto frames_dropped = [&frames] { return frames[0]->dropped() + frames[1]->dropped(); };
+    const auto faults_logged = [&](std::uint64_t dropped, std::uint64_t holed) {
+      std::string out;
+      if (options.faults.dropsAny()) out += ", " + std::to_string(dropped) + " dropped";
+      if (options.faults.holesAny()) out += ", " + std::to_string(holed) + " apple depth holes";
+      return out;
+    };
     FixedRateSchedule joint_state_schedule(options.joint_state_hz);
     FixedRateSchedule gripper_schedule(options.gripper_state_hz);
     FixedRateSchedule clock_schedule(options.clock_hz);
@@ -506,7 +564,9 @@ struct SimNode::Impl {
     const auto stop = [&controls] { return controls.stop_requested && controls.stop_requested(); };
     const auto logProgress = [&](double wall) {
       log << "coharvest_sim: sim " << fixed(world.time(), 1) << " s, rtf " << fixed(rtf_meter.factor(), 2)
-          << ", frames " << frames_published() << "/" << frames_scheduled << (paused ? " (paused)" : "") << std::endl;
+          << ", frames " << frames_published() << "/" << frames_scheduled
+          << faults_logged(frames_dropped(), frames[0]->applesHoled() + frames[1]->applesHoled())
+          << (paused ? " (paused)" : "") << std::endl;
       next_log_wall = wall + options.log_interval_s;
     };
 
@@ -545,7 +605,10 @@ struct SimNode::Impl {
         }
         render_wait_s += std::chrono::duration<double>(WallClock::now() - wait_start).count();
         for (const ArmRole role : kArmRoles) {
-          frames[armIndex(role)]->submit(world.captureFrame(role));
+          FrameWorker& worker = *frames[armIndex(role)];
+          if (!worker.dropsNext()) {
+            worker.submit(world.captureFrame(role));
+          }
           ++frames_scheduled;
         }
       }
@@ -624,11 +687,14 @@ struct SimNode::Impl {
     summary.wall_time_s = wall_now();
     summary.frames_scheduled = frames_scheduled;
     summary.frames_published = frames_published();
+    summary.frames_dropped = frames_dropped();
+    summary.apples_holed = frames[0]->applesHoled() + frames[1]->applesHoled();
     summary.joint_states_published = joint_states_published;
     summary.render_wait_s = render_wait_s;
     log << "coharvest_sim: sim " << fixed(world.time(), 1) << " s in " << fixed(summary.wall_time_s, 1)
         << " s wall, rtf " << fixed(summary.realTimeFactor(), 2) << ", frames " << summary.frames_published << "/"
-        << summary.frames_scheduled << ", render wait " << fixed(render_wait_s, 1) << " s" << std::endl;
+        << summary.frames_scheduled << faults_logged(summary.frames_dropped, summary.apples_holed) << ", render wait "
+        << fixed(render_wait_s, 1) << " s" << std::endl;
     return summary;
   }
 };

@@ -161,6 +161,16 @@ int main(int argc, char** argv) {
   group->add_option("--duration-s", stream_options.duration_s, "stop after this much sim time (0: until SIGINT/SIGTERM)")
       ->capture_default_str();
   group->add_flag("--paused", stream_options.start_paused, "start with sim time stopped (SIGUSR1 toggles pause)");
+  auto* drop_frames =
+      group->add_option("--drop-frames", stream_options.faults.drop_frame_probability,
+                        "fault injection: drop each camera frame with probability P in [0, 1) (seeded by --seed; "
+                        "dropped frames keep their sequence_number, so receivers see the gaps)")
+          ->capture_default_str();
+  auto* depth_holes =
+      group->add_option("--depth-holes-on-apples", stream_options.faults.depth_hole_probability,
+                        "fault injection: for each apple in a frame, with probability P in [0, 1] zero the depth of "
+                        "90 % of its pixels (the localizer must then fall back to the pinhole model)")
+          ->capture_default_str();
   bool bench = false;
   group->add_flag("--bench", bench,
                   "benchmark: stream as fast as possible (--rtf 0) for --duration-s (default 20) and report the "
@@ -183,8 +193,14 @@ int main(int argc, char** argv) {
     const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
     const core::D435CameraModel camera =
         camera_file.empty() ? core::D435CameraModel::color640x480() : core::D435CameraModel::fromYamlFile(camera_file);
+    if (!streaming && (drop_frames->count() > 0 || depth_holes->count() > 0)) {
+      throw core::InputError(
+          "--drop-frames and --depth-holes-on-apples apply to streaming mode only; drop --render-dataset/--snapshot "
+          "or the fault options");
+    }
     if (streaming) {
       stream_options.world.render_seed = seed.value_or(scene.tree.seed);
+      stream_options.faults.seed = stream_options.world.render_seed;
       if (bench) {
         stream_options.real_time_factor = 0.0;
         if (stream_options.duration_s == 0.0) stream_options.duration_s = 20.0;

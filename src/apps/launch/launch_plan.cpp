@@ -60,6 +60,7 @@ std::vector<ChildSpec> planChildren(const LaunchOptions& options, int domain) {
     sim.argv.push_back(std::to_string(*options.seed));
   }
   sim.argv.insert(sim.argv.end(), {"--rtf", number(options.rtf), "--domain", d});
+  sim.argv.insert(sim.argv.end(), options.sim_args.begin(), options.sim_args.end());
   children.push_back(sim);
 
   for (const std::string role : {"grasp", "search"}) {

@@ -27,6 +27,9 @@ struct LaunchOptions {
   double grace_s = 5.0;               ///< SIGTERM -> SIGKILL
   double progress_period_s = 3.0;
   int camera_snapshots = 8;           ///< camera frames with boxes in the report; 0: none (no frame traffic)
+  /// Appended to coharvest_sim's command line as given (fault scenarios: --drop-frames 0.3 ...);
+  /// the simulator validates them, and a bad one ends the run as its config_error.
+  std::vector<std::string> sim_args;
 };
 
 /// A DDS domain for this run: parallel runs (different pids) land on different domains with

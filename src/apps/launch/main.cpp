@@ -226,7 +226,7 @@ int run(LaunchOptions options) {
   writeTimelinePng(monitor.timeline(), monitor.simTime(), options.report_dir / "timeline.png");
   writeReportHtml(report, options.report_dir);
   say(monitor.progressLine(meta.wall_time_s));
-  say("report: " + (options.report_dir / "report.html").string() + " (numbers in report.json)");
+  std::cout << runSummary(report, options.report_dir) << std::flush;
   return code;
 }
 
@@ -272,6 +272,11 @@ int main(int argc, char** argv) {
   app.add_option("--grace-s", options.grace_s, "seconds between SIGTERM and SIGKILL at shutdown")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--sim-arg", options.sim_args,
+                 "one word appended to coharvest_sim's command line; repeatable, in order. Words that start "
+                 "with '-' need the '=' form: --sim-arg=--drop-frames --sim-arg 0.3")
+      ->expected(1)
+      ->take_all();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -448,4 +448,55 @@ void writeReportHtml(const nlohmann::ordered_json& report, const std::filesystem
          "<code>report.json</code>.</p>\n</body></html>\n";
 }
 
+namespace {
+
+// report.json holds nulls where a figure is unknown (no clock, no picks): say "?" rather than 0.
+std::string number(const nlohmann::ordered_json& report, const char* key, int digits) {
+  const auto it = report.find(key);
+  if (it == report.end() || !it->is_number()) return "?";
+  return it->is_number_integer() || it->is_number_unsigned() ? std::to_string(it->get<long long>())
+                                                             : fixed(it->get<double>(), digits);
+}
+
+std::string exitReasonInWords(const std::string& reason) {
+  if (reason == "finished") return "finished: every reachable apple picked or proven unpickable";
+  if (reason == "timeout") return "timeout: the sim-time limit (--timeout-s) was reached";
+  if (reason == "wall_timeout") return "wall_timeout: the wall-time limit (--wall-timeout-s) was reached";
+  if (reason == "interrupted") return "interrupted (Ctrl-C or SIGTERM)";
+  if (reason.rfind("crash:", 0) == 0) return reason + " (its log is in logs/)";
+  if (reason.rfind("config_error:", 0) == 0) return reason + " (it refused its configuration; see its log in logs/)";
+  return reason.empty() ? std::string("?") : reason;
+}
+
+}  // namespace
+
+std::string runSummary(const nlohmann::ordered_json& report, const std::filesystem::path& dir) {
+  std::string rate;
+  const auto rate_it = report.find("pick_rate_of_reachable");
+  if (rate_it != report.end() && rate_it->is_number()) rate = " (" + fixed(100.0 * rate_it->get<double>(), 0) + " %)";
+  std::string out = "run summary\n";
+  out += "  apples:     " + number(report, "apples_picked", 0) + " picked of " + number(report, "apples_reachable", 0) +
+         " reachable" + rate + ", " + number(report, "apples_total", 0) + " on the tree; " +
+         number(report, "apples_dropped", 0) + " dropped, " + number(report, "false_picks", 0) + " false pick(s), " +
+         number(report, "picks_via_search_path", 0) + " via the Search arm's path\n";
+  out += "  collisions: " + number(report, "collisions", 0) + " (Search arm " + number(report, "search_collisions", 0) +
+         ", Grasp arm " + number(report, "grasp_collisions", 0) + ")\n";
+  out += "  time:       sim " + number(report, "sim_time_s", 1) + " s, wall " + number(report, "wall_time_s", 1) +
+         " s (real-time factor " + number(report, "real_time_factor", 2) + "), mean cycle " +
+         number(report, "mean_cycle_s", 1) + " s per apple\n";
+  const auto crashes = report.find("crashes");
+  if (crashes != report.end() && crashes->is_array() && !crashes->empty()) {
+    std::string list;
+    for (const auto& crash : *crashes) {
+      list += (list.empty() ? "" : "; ") + (crash.is_string() ? crash.get<std::string>() : crash.dump());
+    }
+    out += "  crashes:    " + list + "\n";
+  }
+  const auto reason = report.find("exit_reason");
+  const std::string reason_text = reason != report.end() && reason->is_string() ? reason->get<std::string>() : "";
+  out += "  ended:      " + exitReasonInWords(reason_text) + "\n";
+  out += "  report:     " + (dir / "report.html").string() + " (numbers in report.json, logs in logs/)\n";
+  return out;
+}
+
 }  // namespace coharvest::apps::launch

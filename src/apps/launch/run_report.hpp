@@ -145,4 +145,9 @@ void writeTimelinePng(const std::vector<FsmSegment>& timeline, double end_s, con
 /// timeline, and the camera snapshots listed in report["camera_snapshots"]).
 void writeReportHtml(const nlohmann::ordered_json& report, const std::filesystem::path& dir);
 
+/// What a person reads on the terminal when the run ends: apples picked of reachable, drops,
+/// false picks, collisions, sim and wall time, why the run ended, and where report.html is,
+/// from report.json's numbers (a missing number shows as "?"). Several lines, newline-ended.
+[[nodiscard]] std::string runSummary(const nlohmann::ordered_json& report, const std::filesystem::path& dir);
+
 }  // namespace coharvest::apps::launch

@@ -16,6 +16,9 @@ set(_hil_scenarios
   "missing_model|missing_model|60|400"
   "kill_coordinator|kill_coordinator|900|2400"
   "kill_grasp_arm|kill_grasp_arm|900|2400")
+# run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
+# orchard_row_seed11/12; not registered yet: with pinhole-only localization (~4 cm error) apple B
+# is not picked, and the orchard picks 2 of ~27 reachable (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)

@@ -24,7 +24,8 @@ import time
 
 # orchard_row (issue 8) on two trees: the scene's own seed and one more.
 ORCHARD_ROW_SEEDS = (11, 12)
-SCENARIOS = ("paper_two_apples", "bad_scene", "missing_model", "kill_coordinator", "kill_grasp_arm") + tuple(
+SCENARIOS = ("paper_two_apples", "bad_scene", "missing_model", "kill_coordinator", "kill_grasp_arm",
+             "camera_faults") + tuple(
     f"orchard_row_seed{seed}" for seed in ORCHARD_ROW_SEEDS)
 # Share of the reachable apples (ground truth) that must end in the bin.
 ORCHARD_ROW_MIN_PICK_RATE = 0.90
@@ -192,6 +193,27 @@ def scenario_paper_two_apples(args, run_dir):
     check(os.path.exists(os.path.join(run_dir, "report.html")), "report.html was not written")
 
 
+def scenario_camera_faults(args, run_dir):
+    """30 % of camera frames dropped and the depth of every apple holed in every frame: the
+    masked-depth localizer has no depth on the target, so only its pinhole fallback (box size and
+    nominal diameter) can place the apples, and the harvest must still succeed."""
+    faults = ["--sim-arg=--drop-frames", "--sim-arg", "0.3", "--sim-arg=--depth-holes-on-apples", "--sim-arg", "1"]
+    launch = Launch(launch_argv(args, run_dir, ["--camera-snapshots", "0"] + faults),
+                    os.path.join(args.work_dir, "launch.out"))
+    code = launch.wait(args.wall_timeout_s + 120)
+    check_no_orphans(launch)
+    with open(os.path.join(run_dir, "logs", "sim.log"), encoding="utf-8", errors="replace") as f:
+        sim_log = f.read()
+    dropped = [int(n) for n in re.findall(r"(\d+) dropped", sim_log)]
+    holes = [int(n) for n in re.findall(r"(\d+) apple depth holes", sim_log)]
+    check(dropped and max(dropped) > 0, "the simulator dropped no camera frame: the fault was not injected")
+    check(holes and max(holes) > 0, "the simulator punched no depth hole: the fault was not injected")
+    report = read_report(run_dir)
+    check_harvested(report)
+    check(code == 0, f"coharvest_launch exit code {code}, expected 0")
+    check_nothing_repicked(run_dir)
+
+
 def scenario_bad_scene(args, run_dir):
     bad = os.path.join(args.work_dir, "broken_scene.yaml")
     with open(bad, "w", encoding="utf-8") as f:
@@ -321,6 +343,8 @@ def main():
             scenario_paper_two_apples(args, run_dir)
         elif args.scenario == "bad_scene":
             scenario_bad_scene(args, run_dir)
+        elif args.scenario == "camera_faults":
+            scenario_camera_faults(args, run_dir)
         elif args.scenario == "missing_model":
             scenario_missing_model(args, run_dir)
         elif args.scenario == "kill_coordinator":

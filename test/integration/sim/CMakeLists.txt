@@ -5,7 +5,8 @@ set(_isolated ${PROJECT_SOURCE_DIR}/test/integration/transport/run_isolated.sh)
 add_executable(sim_stream_test sim_stream_test.cpp)
 target_include_directories(sim_stream_test PRIVATE
   ${PROJECT_SOURCE_DIR}/test/integration/transport ${PROJECT_SOURCE_DIR}/test/support)
-target_link_libraries(sim_stream_test PRIVATE coharvest::transport coharvest::core GTest::gtest_main GTest::gmock)
+target_link_libraries(sim_stream_test PRIVATE coharvest::transport coharvest::core coharvest::sim_control
+  GTest::gtest_main GTest::gmock)
 target_compile_definitions(sim_stream_test PRIVATE
   COHARVEST_SIM_BINARY="$<TARGET_FILE:coharvest_sim>" COHARVEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(sim_stream_test coharvest_sim)

@@ -13,12 +13,15 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <regex>
+#include <set>
 #include <thread>
 
 #include "child_process.hpp"
 #include "command_runner.hpp"
 #include "coharvest/core/resource_paths.hpp"
 #include "coharvest/core/robot_model.hpp"
+#include "coharvest/sim/fault_injection.hpp"
 #include "coharvest/transport/message_traits.hpp"
 #include "coharvest/transport/participant.hpp"
 #include "coharvest/transport/publisher.hpp"
@@ -454,6 +457,77 @@ TEST(SimStreamDuration, StopsAfterTheSimTimeGivenWithExitCodeZero) {
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_THAT(r.output, HasSubstr("coharvest_sim: stopped at sim t=0.5"));
   EXPECT_THAT(r.output, HasSubstr("2 apples"));
+}
+
+// --drop-frames: a dropped frame keeps its sequence_number, so a receiver sees the gap, and
+// exactly the frames the seeded decision names are the ones missing. Own simulator, own domain.
+TEST(SimStreamFaults, DroppedFramesLeaveTheSequenceGapsTheSeedPredicts) {
+  constexpr std::uint64_t kSeed = 3;
+  constexpr double kDrop = 0.3;
+  ChildProcess sim(std::vector<std::string>{COHARVEST_SIM_BINARY, "--scene", kScene, "--seed", std::to_string(kSeed),
+                                            "--rtf", "0", "--camera-hz", "15", "--duration-s", "3", "--paused",
+                                            "--drop-frames", "0.3", "--domain", "8"});
+  ASSERT_TRUE(sim.waitForLine("coharvest_sim: streaming (paused; SIGUSR1 resumes)", 60s))
+      << "the simulator did not start";
+  t::ParticipantOptions options;
+  options.domain_id = 8;
+  options.name = "sim_stream_faults_test";
+  t::Participant participant(options);
+  FrameRecorder frames(participant, t::topics::cameraRgbd(t::Arm::kGrasp));
+  StreamRecorder<m::JointState> states(participant, t::topics::jointStates(t::Arm::kGrasp));
+  // Paused, the simulator still sends joint states: once they arrive the peers have met.
+  ASSERT_TRUE(waitFor([&states] { return states.count() > 0; }, 30s)) << "no joint_states while paused";
+  ::kill(sim.pid(), SIGUSR1);
+
+  std::optional<std::string> summary;
+  bool stopped = false;
+  for (int i = 0; i < 1000 && !stopped; ++i) {
+    const auto line = sim.readLine(120s);
+    if (!line) break;
+    if (line->find(" s wall, rtf ") != std::string::npos) summary = *line;
+    stopped = line->find("coharvest_sim: stopped at sim t=") != std::string::npos;
+  }
+  ASSERT_TRUE(stopped) << "the simulator did not finish its 3 s";
+  ASSERT_TRUE(summary.has_value());
+  std::smatch match;
+  ASSERT_TRUE(std::regex_search(*summary, match, std::regex(R"(frames (\d+)/(\d+), (\d+) dropped)"))) << *summary;
+  const std::uint64_t published = std::stoull(match[1]);
+  const std::uint64_t scheduled = std::stoull(match[2]);
+  const std::uint64_t dropped = std::stoull(match[3]);
+  ASSERT_EQ(scheduled % 2, 0U) << "both cameras tick together";
+  const std::uint64_t per_camera = scheduled / 2;
+  EXPECT_GE(per_camera, 45U) << "3 s at 15 Hz";
+
+  coharvest::sim::CameraFaults faults;
+  faults.drop_frame_probability = kDrop;
+  faults.seed = kSeed;
+  std::set<std::uint64_t> grasp_drops;
+  std::uint64_t expected_drops = 0;
+  for (std::uint64_t sequence = 1; sequence <= per_camera; ++sequence) {
+    if (coharvest::sim::dropsFrame(faults, 0, sequence)) grasp_drops.insert(sequence);
+    expected_drops += coharvest::sim::dropsFrame(faults, 1, sequence) ? 1U : 0U;
+  }
+  expected_drops += grasp_drops.size();
+  EXPECT_EQ(dropped, expected_drops) << *summary;
+  EXPECT_EQ(published + dropped, scheduled) << *summary;
+  ASSERT_FALSE(grasp_drops.empty()) << "seed " << kSeed << " drops nothing in " << per_camera << " frames";
+
+  const std::vector<FrameInfo> received = frames.frames();
+  ASSERT_FALSE(received.empty());
+  std::uint64_t previous = 0;
+  std::uint64_t gaps_over_drops = 0;
+  for (const FrameInfo& f : received) {
+    EXPECT_GT(f.sequence_number, previous);
+    EXPECT_LE(f.sequence_number, per_camera);
+    EXPECT_EQ(grasp_drops.count(f.sequence_number), 0U) << "frame " << f.sequence_number << " was to be dropped";
+    for (std::uint64_t missing = previous + 1; missing < f.sequence_number; ++missing) {
+      gaps_over_drops += grasp_drops.count(missing);
+    }
+    previous = f.sequence_number;
+  }
+  EXPECT_GE(gaps_over_drops, 1U) << "no gap in the received sequence numbers";
+  // Best effort over shared memory loses few; half the kept frames is a floor a loaded machine meets.
+  EXPECT_GE(received.size() * 2, per_camera - grasp_drops.size());
 }
 
 TEST(SimStreamDuration, BadOptionsExitWithCode2) {

@@ -1,5 +1,6 @@
 // coharvest_launch's plan of children and its run report, from plain values (no processes,
 // no DDS): what each child is told, and the figures the report derives from ground truth.
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -94,6 +95,20 @@ TEST_F(LaunchPlanTest, RecorderStartsFirstAndSeedIsOptional) {
   EXPECT_EQ(children[0].name, "recorder");
   EXPECT_EQ(after(children[0], "--out"), (options_.report_dir / "run.lcm").string());
   EXPECT_EQ(after(find(children, "sim"), "--seed"), "(missing)");
+}
+
+TEST_F(LaunchPlanTest, SimArgsAreAppendedToTheSimulatorOnlyInOrder) {
+  options_.sim_args = {"--drop-frames", "0.3", "--depth-holes-on-apples", "1"};
+  const std::vector<ChildSpec> children = planChildren(options_, 5);
+  const ChildSpec& sim = find(children, "sim");
+  ASSERT_GE(sim.argv.size(), 4U);
+  const std::vector<std::string> tail(sim.argv.end() - 4, sim.argv.end());
+  EXPECT_EQ(tail, options_.sim_args);
+  EXPECT_EQ(after(sim, "--domain"), "5");  // the launcher's own flags are still there
+  for (const ChildSpec& c : children) {
+    if (c.name == "sim") continue;
+    EXPECT_EQ(std::find(c.argv.begin(), c.argv.end(), "--drop-frames"), c.argv.end()) << c.name;
+  }
 }
 
 TEST_F(LaunchPlanTest, MissingBinaryOrConfigIsNamed) {
@@ -369,6 +384,41 @@ TEST(RunMonitor, CameraSnapshotsAtScanAndApproachStartsWithBoxesDrawn) {
   const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(html.find("<img src=\"" + monitor.snapshots()[1].file + "\""), std::string::npos);
   fs::remove_all(dir);
+}
+
+TEST(RunReport, SummaryGivesTheHarvestFiguresTheEndAndWhereTheReportIs) {
+  RunMonitor monitor;
+  monitor.onClock(clockAt(0.0));
+  monitor.onGroundTruth([] {
+    m::SimGroundTruth truth;
+    truth.apples().push_back(hanging(1, 0.1, 0.0, 1.5, true));
+    truth.apples().push_back(hanging(2, 0.2, 0.0, 1.5, true));
+    truth.apples().push_back(hanging(3, 0.3, 0.0, 1.5, false));
+    return truth;
+  }());
+  monitor.onClock(clockAt(40.0));
+  m::SimGroundTruth later;
+  later.stamp(at(40.0));
+  later.apples().push_back(hanging(1, 0.1, 0.0, 1.5, true, m::APPLE_TRUTH_STATE_PICKED));
+  later.apples().back().in_bin(true);
+  later.apples().push_back(hanging(2, 0.2, 0.0, 1.5, true));
+  later.apples().push_back(hanging(3, 0.3, 0.0, 1.5, false));
+  later.grasp_collisions(1);
+  monitor.onGroundTruth(later);
+  RunMonitor::Meta meta;
+  meta.wall_time_s = 80.0;
+  meta.exit_reason = "timeout";
+  meta.crashes = {"grasp_arm: killed by signal 9 (Killed)"};
+  const std::string summary = runSummary(monitor.toJson(meta), "/runs/r1");
+  EXPECT_NE(summary.find("1 picked of 2 reachable (50 %), 3 on the tree"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("collisions: 1 (Search arm 0, Grasp arm 1)"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("sim 40.0 s, wall 80.0 s (real-time factor 0.50)"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("timeout: the sim-time limit"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("grasp_arm: killed by signal 9"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("/runs/r1/report.html"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("mean cycle 40.0 s per apple"), std::string::npos) << summary;
+  // A figure the report does not have (no coordinator summary here) is not shown as 0.
+  EXPECT_NE(summary.find("? via the Search arm's path"), std::string::npos) << summary;
 }
 
 }  // namespace

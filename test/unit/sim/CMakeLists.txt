@@ -12,3 +12,7 @@ add_dependencies(sim_coharvest_sim_app_test coharvest_sim)
 coharvest_add_test(sim_random_test SOURCES random_test.cpp DEPS coharvest::sim_scene)
 coharvest_add_test(sim_control_test SOURCES sim_control_test.cpp DEPS coharvest::sim_control coharvest::core)
 coharvest_add_test(sim_bin_test SOURCES bin_test.cpp DEPS coharvest::sim_world coharvest::core)
+# Camera faults (dropped frames, depth holes); the last test runs the perception localizer on a
+# holed render to show the fault does what the scenarios need.
+coharvest_add_test(sim_fault_injection_test SOURCES fault_injection_test.cpp
+  DEPS coharvest::sim_control coharvest::sim_render coharvest::perception opencv_core)

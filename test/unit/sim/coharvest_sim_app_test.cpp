@@ -33,6 +33,8 @@ TEST(CoharvestSimApp, HelpListsTheModes) {
   EXPECT_THAT(r.output, HasSubstr("--rtf"));
   EXPECT_THAT(r.output, HasSubstr("--camera-hz"));
   EXPECT_THAT(r.output, HasSubstr("--duration-s"));
+  EXPECT_THAT(r.output, HasSubstr("--drop-frames"));
+  EXPECT_THAT(r.output, HasSubstr("--depth-holes-on-apples"));
 }
 
 TEST(CoharvestSimApp, MalformedSceneNamesFileLineAndField) {
@@ -63,6 +65,20 @@ TEST(CoharvestSimApp, StreamingOptionsOutOfRangeAreUsageErrors) {
   r = runSim("--scene " + kScenes + "paper_two_apples.yaml --profile /nonexistent/profile.xml");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.output, HasSubstr("--profile '/nonexistent/profile.xml' is neither a shipped profile"));
+}
+
+// Also checked before any DDS participant opens.
+TEST(CoharvestSimApp, FaultOptionsOutOfRangeAreUsageErrors) {
+  RunResult r = runSim("--scene " + kScenes + "paper_two_apples.yaml --drop-frames 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--drop-frames is 1; give the probability"));
+  r = runSim("--scene " + kScenes + "paper_two_apples.yaml --depth-holes-on-apples -0.5");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("--depth-holes-on-apples is -0.5"));
+  r = runSim("--scene " + kScenes + "paper_two_apples.yaml --drop-frames 0.3 --snapshot " +
+             (fs::temp_directory_path() / "coharvest_sim_app_test_unused").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.output, HasSubstr("apply to streaming mode only"));
 }
 
 TEST(CoharvestSimApp, CountNeedsDatasetMode) {

@@ -12,6 +12,7 @@
 
 #include "coharvest/core/d435_camera_model.hpp"
 #include "coharvest/core/robot_model.hpp"
+#include "coharvest/sim/fault_injection.hpp"
 #include "coharvest/sim/scene.hpp"
 #include "coharvest/sim/sim_world.hpp"
 
@@ -33,6 +34,7 @@ struct SimNodeOptions {
   int domain_id = 0;
   std::filesystem::path profile_file;  ///< Fast DDS profile (resolved by the caller)
   SimWorldConfig world;
+  CameraFaults faults;  ///< injected camera faults (none by default)
 };
 
 /// What a run did, for the final log line and for benchmarks.
@@ -41,6 +43,8 @@ struct SimNodeSummary {
   double wall_time_s = 0.0;
   std::uint64_t frames_scheduled = 0;  ///< camera ticks x cameras
   std::uint64_t frames_published = 0;
+  std::uint64_t frames_dropped = 0;    ///< by --drop-frames: scheduled, not rendered nor published
+  std::uint64_t apples_holed = 0;      ///< apple-frames whose depth --depth-holes-on-apples punched
   std::uint64_t joint_states_published = 0;
   double render_wait_s = 0.0;  ///< wall time the loop waited for the renderer
   [[nodiscard]] double realTimeFactor() const { return wall_time_s > 0.0 ? sim_time_s / wall_time_s : 0.0; }
