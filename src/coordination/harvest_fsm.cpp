@@ -39,17 +39,23 @@ const std::vector<Transition<GraspState>>& graspTable() {
       {G::kScanning, E::kCommandTimedOut, Guard::kOtherwise, G::kSelectingTarget, Action::kNone},
       {G::kSelectingTarget, E::kEnter, Guard::kHasTarget, G::kTraversing, Action::kSendMoveAlongPath},
       {G::kSelectingTarget, E::kEnter, Guard::kWorkPending, G::kWaitingForWork, Action::kNone},
+      // Before calling it a day: apples hidden from the first scan's viewpoints may show now.
+      {G::kSelectingTarget, E::kEnter, Guard::kRescanLeft, G::kScanning, Action::kSendRescan},
       {G::kSelectingTarget, E::kEnter, Guard::kOtherwise, G::kFinished, Action::kNone},
       {G::kTraversing, E::kCommandSucceeded, Guard::kTargetIsBlue, G::kRegistering, Action::kSendRegisterScan},
       {G::kTraversing, E::kCommandSucceeded, Guard::kOtherwise, G::kApproaching, Action::kSendApproach},
+      // The arm's own state failed it, not the apple: back to the last green node, then retry.
+      {G::kTraversing, E::kCommandFailed, Guard::kArmStateFailure, G::kRecovering, Action::kRecoverAndRetry},
       {G::kTraversing, E::kCommandFailed, Guard::kAlways, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kTraversing, E::kCommandTimedOut, Guard::kAlways, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kRegistering, E::kCommandSucceeded, Guard::kTargetIsBlue, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kRegistering, E::kCommandSucceeded, Guard::kOtherwise, G::kApproaching, Action::kSendApproach},
+      {G::kRegistering, E::kCommandFailed, Guard::kArmStateFailure, G::kRecovering, Action::kRecoverAndRetry},
       {G::kRegistering, E::kCommandFailed, Guard::kAlways, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kRegistering, E::kCommandTimedOut, Guard::kAlways, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kApproaching, E::kCommandSucceeded, Guard::kAlways, G::kVerifying, Action::kSendVerify},
       {G::kApproaching, E::kCommandFailed, Guard::kTargetAbsent, G::kSelectingTarget, Action::kMarkEmpty},
+      {G::kApproaching, E::kCommandFailed, Guard::kArmStateFailure, G::kRecovering, Action::kRecoverAndRetry},
       {G::kApproaching, E::kCommandFailed, Guard::kOtherwise, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kApproaching, E::kCommandTimedOut, Guard::kAlways, G::kSelectingTarget, Action::kCountPickFailure},
       {G::kVerifying, E::kCommandSucceeded, Guard::kAlways, G::kPlacing, Action::kMarkEmptyAndPlace},
@@ -60,6 +66,7 @@ const std::vector<Transition<GraspState>>& graspTable() {
       {G::kPlacing, E::kCommandTimedOut, Guard::kAlways, G::kSelectingTarget, Action::kNone},
       {G::kWaitingForWork, E::kGraphChanged, Guard::kHasTarget, G::kTraversing, Action::kSendMoveAlongPath},
       {G::kWaitingForWork, E::kGraphChanged, Guard::kWorkPending, G::kWaitingForWork, Action::kNone},
+      {G::kWaitingForWork, E::kGraphChanged, Guard::kRescanLeft, G::kScanning, Action::kSendRescan},
       {G::kWaitingForWork, E::kGraphChanged, Guard::kOtherwise, G::kFinished, Action::kNone},
       {G::kFinished, E::kGraphChanged, Guard::kHasTarget, G::kTraversing, Action::kSendMoveAlongPath},
       {G::kRecovering, E::kCommandSucceeded, Guard::kAlways, G::kSelectingTarget, Action::kNone},
@@ -87,12 +94,16 @@ const std::vector<Transition<SearchState>>& searchTable() {
       {S::kScanning, E::kCommandFailed, Guard::kAlways, S::kSelectingBlue, Action::kNone},
       {S::kScanning, E::kCommandTimedOut, Guard::kAlways, S::kSelectingBlue, Action::kNone},
       {S::kSelectingBlue, E::kEnter, Guard::kHasLoneBlue, S::kConnecting, Action::kSendConnect},
+      // Picks uncover apples that were behind: look again while that keeps finding some.
+      {S::kSelectingBlue, E::kEnter, Guard::kRescanLeft, S::kScanning, Action::kSendRescan},
       {S::kSelectingBlue, E::kEnter, Guard::kOtherwise, S::kWaitingForWork, Action::kNone},
       {S::kConnecting, E::kCommandSucceeded, Guard::kBlueStillLone, S::kSelectingBlue, Action::kCountConnectFailure},
       {S::kConnecting, E::kCommandSucceeded, Guard::kOtherwise, S::kSelectingBlue, Action::kNone},
+      {S::kConnecting, E::kCommandFailed, Guard::kArmStateFailure, S::kSelectingBlue, Action::kCountArmStateFailure},
       {S::kConnecting, E::kCommandFailed, Guard::kAlways, S::kSelectingBlue, Action::kCountConnectFailure},
       {S::kConnecting, E::kCommandTimedOut, Guard::kAlways, S::kSelectingBlue, Action::kCountConnectFailure},
       {S::kWaitingForWork, E::kGraphChanged, Guard::kHasLoneBlue, S::kConnecting, Action::kSendConnect},
+      {S::kWaitingForWork, E::kGraphChanged, Guard::kRescanLeft, S::kScanning, Action::kSendRescan},
       {S::kOffline, E::kArmOnline, Guard::kAlways, S::kSelectingBlue, Action::kNone},
       {S::kEmergencyStopped, E::kResume, Guard::kAlways, S::kSelectingBlue, Action::kNone},
       {std::nullopt, E::kArmOffline, Guard::kAlways, S::kOffline, Action::kFailActive},
@@ -215,6 +226,19 @@ std::string_view toString(CommandKind kind) {
   return "unknown";
 }
 
+bool isArmStateFailure(std::string_view reason) {
+  auto has = [&](std::string_view phrase) { return reason.find(phrase) != std::string_view::npos; };
+  if (has("start invalid") || has("internal error") || has("did not reach the goal") ||
+      has("did not come to rest") || has("no camera frame captured")) {
+    return true;
+  }
+  // The first leg goes to a green node the arm has stood at: planning it can only fail from
+  // where the arm is now. Later legs or the approach failing may be the target's doing.
+  const bool first_leg = reason.starts_with("waypoint 1/");
+  return first_leg && (has(": no IK solution") || has(": goal invalid") || has(": no path found") ||
+                       has(": validation failed"));
+}
+
 void CoordinatorConfig::validate() const {
   auto positive = [](int value, const char* field) {
     if (value < 1) {
@@ -225,6 +249,14 @@ void CoordinatorConfig::validate() const {
   positive(max_scan_attempts, "max_scan_attempts");
   positive(max_pick_attempts, "max_pick_attempts");
   positive(max_connect_attempts, "max_connect_attempts");
+  auto notNegative = [](int value, const char* field) {
+    if (value < 0) {
+      throw std::invalid_argument(std::string("CoordinatorConfig.") + field + " is " + std::to_string(value) +
+                                  "; it must be 0 (off) or more");
+    }
+  };
+  notNegative(max_rescan_rounds, "max_rescan_rounds");
+  notNegative(max_arm_state_retries, "max_arm_state_retries");
   for (std::size_t i = 0; i < command_timeout_s.size(); ++i) {
     if (!(command_timeout_s[i] > 0.0) || !std::isfinite(command_timeout_s[i])) {
       throw std::invalid_argument("CoordinatorConfig.command_timeout_s[" +
@@ -303,6 +335,9 @@ std::vector<CommandRequest> HarvestCoordinator::onObservation(const planning::Ap
   if (result.outcome == planning::ObservationOutcome::kNewRedNode ||
       result.outcome == planning::ObservationOutcome::kNewBlueNode ||
       result.outcome == planning::ObservationOutcome::kBlueTurnedRed) {
+    if (result.outcome != planning::ObservationOutcome::kBlueTurnedRed) {
+      ++apples_found_;
+    }
     notifyGraphChanged(now_s, out);
   }
   return out;
@@ -399,6 +434,11 @@ void HarvestCoordinator::dispatchGrasp(ArmEvent event, const CommandReport* repo
   }
   act(ArmRole::kGrasp, row->action, report, now_s, out);
   enterGrasp(row->to, now_s);
+  if (row->action == Action::kRecordPicked || row->action == Action::kRecordHeldAndMoveToLastNode) {
+    // A pick may uncover apples for the Search arm; it hears first, so that the Grasp arm's
+    // next choice sees it scanning (work pending) rather than finishing.
+    dispatchSearch(E::kGraphChanged, nullptr, now_s, out);
+  }
   if (row->to == G::kSelectingTarget) {
     dispatchGrasp(E::kEnter, nullptr, now_s, out);
   }
@@ -453,6 +493,28 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
     }
     case Guard::kGraspArmHolding:
       return arm == ArmRole::kGrasp && grasp_arm_holding_;
+    case Guard::kRescanLeft: {
+      const auto rescans = rescans_.find(arm);
+      const int done = rescans == rescans_.end() ? 0 : rescans->second;
+      if (done >= config_.max_rescan_rounds) {
+        return false;
+      }
+      const auto at_scan = apples_at_scan_.find(arm);
+      const bool last_found_new = done == 0 || (at_scan != apples_at_scan_.end() && apples_found_ > at_scan->second);
+      if (arm == ArmRole::kSearch) {
+        // Only picks change what the Search arm can see from its fixed scan.
+        return last_found_new && journal_.progress().picked.size() > picked_at_search_scan_;
+      }
+      return last_found_new;
+    }
+    case Guard::kArmStateFailure: {
+      if (report == nullptr || !report->arm_state_failure) {
+        return false;
+      }
+      const NodeId subject = arm == ArmRole::kGrasp ? target_ : connect_target_;
+      const auto used = arm_state_failures_.find(subject);
+      return (used == arm_state_failures_.end() ? 0 : used->second) < config_.max_arm_state_retries;
+    }
     case Guard::kNoApplesKnown: {
       const std::vector<planning::GraphNode>& nodes = journal_.graph().nodes();
       return std::none_of(nodes.begin(), nodes.end(),
@@ -482,9 +544,29 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
     case Action::kSendScan:
       if (arm == ArmRole::kGrasp) {
         ++scan_attempts_;
+      } else {
+        picked_at_search_scan_ = journal_.progress().picked.size();
       }
+      apples_at_scan_[arm] = apples_found_;
       request.kind = CommandKind::kScan;
       send(request, now_s, out);
+      return;
+    case Action::kSendRescan:
+      // The message has no scan-round field: the arm rescans its viewpoints as it would first.
+      ++rescans_[arm];
+      act(arm, Action::kSendScan, report, now_s, out);
+      return;
+    case Action::kRecoverAndRetry:
+      if (target_ != kNoNode) {
+        ++arm_state_failures_[target_];
+      }
+      act(arm, Action::kSendMoveToLastNode, report, now_s, out);
+      return;
+    case Action::kCountArmStateFailure:
+      if (connect_target_ != kNoNode) {
+        ++arm_state_failures_[connect_target_];
+      }
+      connect_target_ = kNoNode;
       return;
     case Action::kSendMoveAlongPath: {
       const std::optional<planning::GraphPath> path = chooseTarget();

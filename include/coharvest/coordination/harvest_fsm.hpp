@@ -107,12 +107,32 @@ struct CommandReport {
   /// kMoveAlong: where the arm's TCP ended up (world), to place it in the graph.
   std::optional<Eigen::Vector3d> reached_location;
   std::string reason;  ///< why it failed
+  /// The failure came from the arm's own state, not from the target: see isArmStateFailure().
+  /// The process wrapper sets it from the reason; such a failure does not count against the
+  /// apple (or blue node).
+  bool arm_state_failure = false;
 };
+
+/// The rule for CommandReport::arm_state_failure, applied to the arm's error_text: a failure
+/// before the arm left its start says nothing about the target. That is: the arm's current
+/// configuration is itself invalid ("start invalid"), the first leg of a move could not be
+/// planned ("waypoint 1/..." with no plan: the first waypoint is a green node already reached,
+/// so only the arm's present pose can be at fault), the arm process threw ("internal error"),
+/// or the driver failed (the arm "did not reach the goal", "did not come to rest", "no camera
+/// frame captured"). Matching is on these phrases anywhere in the text, case-sensitive, since
+/// the arm composes them from fixed strings (src/control/arm_skills.cpp, MoveStatus names).
+[[nodiscard]] bool isArmStateFailure(std::string_view reason);
 
 struct CoordinatorConfig {
   int max_scan_attempts = 2;     ///< per scan, before going on with what is known
   int max_pick_attempts = 2;     ///< per apple, before it is abandoned
   int max_connect_attempts = 2;  ///< per blue node, before the Search arm gives up on it
+  /// Rescans (scans with the work run out) per arm, each only while the previous one found a
+  /// new apple; 0 turns them off.
+  int max_rescan_rounds = 2;
+  /// Failures from the arm's own state (CommandReport::arm_state_failure) per target that end
+  /// in a recovery and a retry instead of counting against the target; past this they count.
+  int max_arm_state_retries = 2;
   /// Seconds of sim/arm time a command may take before it counts as failed (and the arm is
   /// told to stop). Indexed by CommandKind.
   std::array<double, 7> command_timeout_s{120.0, 60.0, 40.0, 20.0, 40.0, 120.0, 5.0};
@@ -181,11 +201,16 @@ class HarvestCoordinator {
     kBlueStillLone,
     kGraspArmHolding,
     kNoApplesKnown,
+    kRescanLeft,
+    kArmStateFailure,
     kOtherwise
   };
   enum class Action : std::uint8_t {
     kNone,
     kSendScan,
+    kSendRescan,
+    kRecoverAndRetry,
+    kCountArmStateFailure,
     kSendMoveAlongPath,
     kSendRegisterScan,
     kSendApproach,
@@ -236,6 +261,15 @@ class HarvestCoordinator {
   std::map<planning::NodeId, int> pick_failures_;
   std::map<planning::NodeId, int> connect_failures_;
   std::map<planning::NodeId, bool> unconnectable_;
+  /// Apple nodes added to the graph so far (new red or blue nodes), to tell whether a rescan
+  /// found anything.
+  int apples_found_ = 0;
+  /// Per arm: rescans sent, and apples_found_ when the last one (or the first scan) was sent.
+  std::map<ArmRole, int> rescans_;
+  std::map<ArmRole, int> apples_at_scan_;
+  /// Picks recorded when the Search arm's last scan was sent: picks uncover apples behind.
+  std::size_t picked_at_search_scan_ = 0;
+  std::map<planning::NodeId, int> arm_state_failures_;
 };
 
 }  // namespace coharvest::coordination

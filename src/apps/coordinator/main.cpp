@@ -56,6 +56,8 @@ struct Options {
   double tick_hz = 10.0;
   double settle_s = 0.3;
   std::string report_graph;
+  int max_rescan_rounds = c::CoordinatorConfig{}.max_rescan_rounds;
+  int max_arm_state_retries = c::CoordinatorConfig{}.max_arm_state_retries;
 };
 
 Eigen::Vector3d parsePoint(const std::string& text, const std::string& option) {
@@ -217,7 +219,10 @@ int run(const Options& options) {
   CoordinatorNodeConfig node_config;
   node_config.heartbeat_timeout_s = options.heartbeat_timeout_s;
   node_config.result_settle_s = options.settle_s;
-  CoordinatorNode node(journal, c::CoordinatorConfig{}, node_config, outputs);
+  c::CoordinatorConfig coordinator_config;
+  coordinator_config.max_rescan_rounds = options.max_rescan_rounds;
+  coordinator_config.max_arm_state_retries = options.max_arm_state_retries;
+  CoordinatorNode node(journal, coordinator_config, node_config, outputs);
 
   // Sim time when the simulator's clock is on the bus, else the steady clock (monotonic across
   // a coordinator restart on one machine, so journal times never run backwards).
@@ -363,6 +368,16 @@ int main(int argc, char** argv) {
                  "wall s a SCAN result waits for observations published just before it")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 10.0));
+  app.add_option("--max-rescan-rounds", options.max_rescan_rounds,
+                 "rescans per arm when the work runs out, each only while the previous one found a new apple "
+                 "(0: off)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100));
+  app.add_option("--max-arm-state-retries", options.max_arm_state_retries,
+                 "failures from the arm's own state (e.g. 'start invalid') per target that are retried after a "
+                 "move to the last green node instead of counting against the apple")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 100));
   app.add_option("--report-graph", options.report_graph,
                  "directory for the final graph (graph.json, graph.png) and coordinator_summary.json");
   try {

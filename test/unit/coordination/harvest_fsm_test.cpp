@@ -42,6 +42,13 @@ CommandReport failed(const std::string& reason, bool target_absent = false) {
   return report;
 }
 
+// What the process wrapper builds from an ArmStatus whose error_text is `reason`.
+CommandReport failedAsTheArmSays(const std::string& reason) {
+  CommandReport report = failed(reason);
+  report.arm_state_failure = isArmStateFailure(reason);
+  return report;
+}
+
 // Collects the commands sent to each arm, in order.
 class FakeArms {
  public:
@@ -174,8 +181,131 @@ TEST_F(HarvestFsmTest, SeedPaperTwoAppleCase) {
   pickCurrentTarget();
 
   EXPECT_EQ(journal_->progress().picked, (std::set<NodeId>{1, 2}));
+  // The picks may have uncovered apples: the Search arm rescans (it was told at the first
+  // pick), the Grasp arm waits for it, then rescans itself before finishing.
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kWaitingForWork);
+  ASSERT_EQ(activeKind(ArmRole::kSearch), CommandKind::kScan);
+  answer(ArmRole::kSearch, ok());
+  EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kScan);
+  EXPECT_FALSE(coordinator_->finished());
+  answer(ArmRole::kGrasp, ok());  // nothing new: no further round
   EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished);
   EXPECT_TRUE(coordinator_->finished());
+}
+
+TEST_F(HarvestFsmTest, TheGraspArmRescansWhileRescansFindNewApples) {
+  CoordinatorConfig config;
+  config.max_rescan_rounds = 3;
+  open(config);
+  arms_.receive(coordinator_->start(kGraspHome, now_));
+  observe(ObservingArm::kGraspArm, kAppleA);
+  answer(ArmRole::kSearch, ok());  // sees nothing, no picks yet: no Search arm rescan
+  EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  answer(ArmRole::kGrasp, ok());
+  answer(ArmRole::kGrasp, ok());
+  pickCurrentTarget();
+  // The pick wakes the Search arm's rescan; it finds nothing.
+  ASSERT_EQ(activeKind(ArmRole::kSearch), CommandKind::kScan);
+  answer(ArmRole::kSearch, ok());
+  // Work ran out: round 1 from where the arm stands, and it finds apple B.
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kScanning);
+  const std::size_t scans_before = arms_.grasp.size();
+  observe(ObservingArm::kGraspArm, kAppleB);
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing) << "round 1 found B";
+  EXPECT_GT(arms_.grasp.size(), scans_before);
+  answer(ArmRole::kGrasp, ok());
+  pickCurrentTarget();
+  ASSERT_EQ(activeKind(ArmRole::kSearch), CommandKind::kScan);
+  answer(ArmRole::kSearch, ok());
+  // Round 1 found something, so round 2 runs; it finds nothing, so there is no round 3.
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kScanning);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished);
+  EXPECT_TRUE(coordinator_->finished());
+  EXPECT_EQ(journal_->progress().picked, (std::set<NodeId>{1, 2}));
+}
+
+TEST_F(HarvestFsmTest, RescansStopAtMaxRescanRounds) {
+  CoordinatorConfig config;
+  config.max_rescan_rounds = 1;
+  open(config);
+  arms_.receive(coordinator_->start(kGraspHome, now_));
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kGrasp, ok());  // first scan: nothing
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kScanning) << "round 1";
+  observe(ObservingArm::kGraspArm, kAppleA);
+  answer(ArmRole::kGrasp, ok());
+  answer(ArmRole::kGrasp, ok());
+  pickCurrentTarget();
+  answer(ArmRole::kSearch, ok());  // the Search arm's rescan after the pick
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished) << "round 1 found A, but the rounds are used up";
+  EXPECT_TRUE(coordinator_->finished());
+}
+
+TEST_F(HarvestFsmTest, ZeroRescanRoundsTurnRescansOff) {
+  CoordinatorConfig config;
+  config.max_rescan_rounds = 0;
+  open(config);
+  arms_.receive(coordinator_->start(kGraspHome, now_));
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished) << "0 turns rescans off";
+}
+
+TEST(ArmStateFailure, TellsTheArmsOwnStateFromTheTargets) {
+  EXPECT_TRUE(isArmStateFailure("waypoint 1/2 (0.1, 0.2, 0.3): start invalid (collision with the other arm)"));
+  EXPECT_TRUE(isArmStateFailure("approach: start invalid"));
+  EXPECT_TRUE(isArmStateFailure("waypoint 1/1 (0.1, 0.2, 0.3): no IK solution"));
+  EXPECT_TRUE(isArmStateFailure("internal error: bad optional access"));
+  EXPECT_TRUE(isArmStateFailure("waypoint 2/3 (0, 0, 0): the arm did not reach the goal within 4 s"));
+  EXPECT_TRUE(isArmStateFailure("approach: no camera frame captured at rest within the frame timeout"));
+  // Beyond the first leg, or at the target, the failure may be the apple's.
+  EXPECT_FALSE(isArmStateFailure("waypoint 2/2 (0.1, 0.2, 0.3): no IK solution"));
+  EXPECT_FALSE(isArmStateFailure("approach: no apple detected within 0.05 m"));
+  EXPECT_FALSE(isArmStateFailure("grasp: the cup did not seal within 2 s"));
+  EXPECT_FALSE(isArmStateFailure(""));
+}
+
+TEST_F(HarvestFsmTest, AFailureOfTheArmsOwnStateRecoversAndRetriesWithoutCounting) {
+  startAndScan();
+  answer(ArmRole::kSearch, failed("search scan failed"));
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+  const NodeId arm_node = journal_->graph().graspArmNode();
+  for (int retry = 0; retry < CoordinatorConfig{}.max_arm_state_retries; ++retry) {
+    answer(ArmRole::kGrasp, failedAsTheArmSays("waypoint 1/1 (0, 0.4, 0.5): start invalid (self collision)"));
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kRecovering);
+    const CommandRequest recovery = arms_.lastFor(ArmRole::kGrasp);
+    EXPECT_EQ(recovery.kind, CommandKind::kMoveAlong);
+    ASSERT_EQ(recovery.waypoints.size(), 1U);
+    EXPECT_TRUE(recovery.waypoints[0].isApprox(journal_->graph().node(arm_node).location)) << "its last green node";
+    answer(ArmRole::kGrasp, ok());
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing) << "retried";
+    EXPECT_EQ(coordinator_->currentTarget(), 1U);
+  }
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kApproaching);
+  answer(ArmRole::kGrasp, failed("branch in the way"));
+  EXPECT_EQ(journal_->progress().abandoned.count(1), 0U) << "only one failure counted against A";
+  // Past max_arm_state_retries the arm's own failures count like any other.
+  answer(ArmRole::kGrasp, failedAsTheArmSays("waypoint 1/1 (0, 0.4, 0.5): start invalid (self collision)"));
+  EXPECT_EQ(journal_->progress().abandoned.count(1), 1U);
+}
+
+TEST_F(HarvestFsmTest, ASearchArmFailureOfItsOwnStateDoesNotCountAgainstTheBlueNode) {
+  CoordinatorConfig config;
+  config.max_connect_attempts = 1;
+  open(config);
+  startAndScan();
+  answer(ArmRole::kSearch, ok());
+  ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting);
+  answer(ArmRole::kSearch, failedAsTheArmSays("internal error: camera pose unknown"));
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U);
+  ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting) << "retried";
+  answer(ArmRole::kSearch, failed("no path in image"));
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 1U);
 }
 
 TEST_F(HarvestFsmTest, GraspArmWaitsWhileTheSearchArmStillWorks) {
@@ -438,6 +568,12 @@ TEST_F(HarvestFsmTest, EveryStateHasAWayOut) {
 TEST(CoordinatorConfig, RejectsNonsense) {
   CoordinatorConfig config;
   config.max_pick_attempts = 0;
+  EXPECT_THROW(config.validate(), std::invalid_argument);
+  config = CoordinatorConfig{};
+  config.max_rescan_rounds = -1;
+  EXPECT_THROW(config.validate(), std::invalid_argument);
+  config = CoordinatorConfig{};
+  config.max_arm_state_retries = -1;
   EXPECT_THROW(config.validate(), std::invalid_argument);
   config = CoordinatorConfig{};
   config.command_timeout_s[2] = -1.0;
