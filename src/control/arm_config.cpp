@@ -140,7 +140,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   const YAML::Node root = loadYaml(yaml_text, source);
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
-                         "detector", "scan_viewpoints_deg", "bin_q_deg", "bin_drop_xyz", "motion", "grasp", "connect", "heartbeat_hz",
+                         "detector", "scan_viewpoints_deg", "bin_q_deg", "bin_drop_xyz", "home_q_deg", "motion", "grasp", "connect", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -202,10 +202,12 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     c.bin_q = r.jointsDeg(root["bin_q_deg"], "bin_q_deg");
   }
   if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
+  if (root["home_q_deg"]) c.home_q = r.jointsDeg(root["home_q_deg"], "home_q_deg");
 
   if (const YAML::Node m = r.map(root, "motion", "motion")) {
     r.checkKeys(m, "motion.", {"velocity_scale", "acceleration_rad_s2", "rest_velocity_rad_s", "arrival_tolerance_rad",
-                               "settle_timeout_s", "frame_timeout_s", "planner_iterations", "link_padding_m"});
+                               "settle_timeout_s", "frame_timeout_s", "planner_iterations", "link_padding_m",
+                               "recovery_relax_deg", "recovery_retreat_m"});
     MotionSettings& s = c.motion;
     s.velocity_scale = r.number(m, "velocity_scale", "motion.velocity_scale", s.velocity_scale, 0.0, 1.0, true);
     s.acceleration_rad_s2 =
@@ -219,6 +221,10 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     s.planner_iterations = static_cast<std::uint32_t>(
         r.number(m, "planner_iterations", "motion.planner_iterations", s.planner_iterations, 1, 1e6));
     s.link_padding_m = r.number(m, "link_padding_m", "motion.link_padding_m", s.link_padding_m, 0.001, 0.05);
+    s.recovery_relax_deg =
+        r.number(m, "recovery_relax_deg", "motion.recovery_relax_deg", s.recovery_relax_deg, 0.0, 20.0);
+    s.recovery_retreat_m =
+        r.number(m, "recovery_retreat_m", "motion.recovery_retreat_m", s.recovery_retreat_m, 0.0, 0.3);
   }
   if (const YAML::Node g = r.map(root, "grasp", "grasp")) {
     r.checkKeys(g, "grasp.", {"target_gate_m", "standoff_m", "contact_offset_m", "pull_back_m", "retreat_m",
@@ -266,6 +272,14 @@ void applyScene(ArmConfig& config, const std::filesystem::path& scene_file) {
       arm["base_rpy_deg"] ? r.vector<3>(arm["base_rpy_deg"], "arms." + role + ".base_rpy_deg") : Eigen::Vector3d::Zero();
   config.world_T_base = poseFromXyzRpy(xyz, rpy);
   if (arm["initial_q_deg"]) config.initial_q = r.jointsDeg(arm["initial_q_deg"], "arms." + role + ".initial_q_deg");
+  const std::string other = config.role == ArmRole::kGrasp ? toString(ArmRole::kSearch) : toString(ArmRole::kGrasp);
+  const YAML::Node o = root["arms"][other];
+  if (o && o.IsMap() && o["base_xyz"]) {
+    const Eigen::Vector3d oxyz = r.vector<3>(o["base_xyz"], "arms." + other + ".base_xyz");
+    const Eigen::Vector3d orpy =
+        o["base_rpy_deg"] ? r.vector<3>(o["base_rpy_deg"], "arms." + other + ".base_rpy_deg") : Eigen::Vector3d::Zero();
+    config.other_world_T_base = poseFromXyzRpy(oxyz, orpy);
+  }
 }
 
 }  // namespace coharvest::control

@@ -108,7 +108,30 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
       poses_(model, config.world_T_base),
       world_T_root_(worldTRoot(model, config.world_T_base)),
       checker_(model, world_T_root_, groundOnly(), collisionConfig(config)),
-      planner_(model, plannerConfig(config)) {}
+      planner_(model, plannerConfig(config)) {
+  if (config.other_world_T_base) other_world_T_root_ = worldTRoot(model, *config.other_world_T_base);
+}
+
+void ArmSkills::updateOtherArm() {
+  const std::optional<OtherArmReading> other = other_world_T_root_ ? driver_.otherArm() : std::nullopt;
+  if (!other) {
+    checker_.clearOtherArm();
+    return;
+  }
+  // Its current joints, and at most kOtherArmSamples states of what is left of its trajectory
+  // (its end, where it will stand, always among them). The checker's dense sweep of a whole
+  // trajectory (a state every 4 mm, hundreds per move) makes every check of an RRT-Connect
+  // that many times dearer (on orchard_row seed 11 a PLACE started while the Search arm moved
+  // had not ended 40 s of sim time later). The price: between two kept states the other arm
+  // is not checked.
+  constexpr std::size_t kOtherArmSamples = 8;
+  std::vector<Eigen::VectorXd> configurations{other->current};
+  const std::size_t n = other->remaining.size();
+  for (std::size_t k = 1; k <= std::min(n, kOtherArmSamples); ++k) {
+    configurations.emplace_back(other->remaining[(k * n) / std::min(n, kOtherArmSamples) - 1]);
+  }
+  checker_.setOtherArm(model_, *other_world_T_root_, configurations);
+}
 
 Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
                                         const Eigen::Matrix3d& reference) {
@@ -200,12 +223,86 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   }
 }
 
+bool ArmSkills::escapeIsFree(const core::JointVector6& start, const core::JointVector6& goal,
+                             const planning::CollisionDetail& contact) const {
+  const double relax_rad = config_.motion.recovery_relax_deg * kPi / 180.0;
+  const int n = std::max(2, checker_.motionStates(start, goal));
+  for (int i = 0; i < n; ++i) {
+    const core::JointVector6 q = start + (goal - start) * (static_cast<double>(i) / (n - 1));
+    if ((q - start).cwiseAbs().maxCoeff() > relax_rad) {
+      if (checker_.check(q) != planning::StateValidity::kValid) return false;
+      continue;
+    }
+    const planning::CollisionDetail d = checker_.explain(q);
+    if (d.validity == planning::StateValidity::kValid) continue;
+    // Only the contact the arm already stands in may persist, so the escape cannot start a new one.
+    const bool same_pair = d.validity == contact.validity &&
+                           ((d.link == contact.link && d.other == contact.other) ||
+                            (d.link == contact.other && d.other == contact.link));
+    if (!same_pair) return false;
+  }
+  return true;
+}
+
+std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string& what) {
+  const core::JointVector6 start = currentJoints();
+  if (checker_.check(start) == planning::StateValidity::kValid) return std::nullopt;
+  const planning::CollisionDetail contact = checker_.explain(start);
+  if (contact.validity != planning::StateValidity::kSelfCollision &&
+      contact.validity != planning::StateValidity::kGroundCollision) {
+    return std::nullopt;  // valid, or a refusal no escape move can cure: the planner reports it
+  }
+  std::vector<std::pair<core::JointVector6, std::string>> escapes;
+  if (config_.motion.recovery_retreat_m > 0.0) {
+    Eigen::Isometry3d back = poses_.worldTTcp(start);
+    back.translation() -= back.linear().col(2) * config_.motion.recovery_retreat_m;
+    if (const auto q = planner_.ik().nearest(config_.world_T_base.inverse() * back, start)) {
+      escapes.emplace_back(*q, "back " + fmt(back.translation()) + " along -tool z");
+    }
+  }
+  std::vector<std::size_t> order(config_.scan_viewpoints.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return (config_.scan_viewpoints[a] - start).cwiseAbs().maxCoeff() <
+           (config_.scan_viewpoints[b] - start).cwiseAbs().maxCoeff();
+  });
+  for (const std::size_t i : order) escapes.emplace_back(config_.scan_viewpoints[i], "scan viewpoint " + std::to_string(i + 1));
+  if (config_.home_q) escapes.emplace_back(*config_.home_q, "home_q");
+
+  const std::string from = contact.describe();
+  core::JointVector6 velocity_limits;
+  for (int j = 0; j < 6; ++j) velocity_limits[j] = model_.joints()[static_cast<std::size_t>(j)].limits.velocity * config_.motion.velocity_scale;
+  for (const auto& [goal, name] : escapes) {
+    if (!escapeIsFree(start, goal, contact)) continue;
+    planning::MoveResult move;
+    move.status = planning::MoveStatus::kPlanned;
+    move.direct = true;
+    move.path = {start, goal};
+    move.trajectory = planning::timeParameterize(move.path, velocity_limits, config_.motion.acceleration_rad_s2);
+    Motion m = execute(move, goal, what + ": escape to " + name);
+    recoveries_ += (recoveries_.empty() ? "" : "; ") + std::string("from '") + from + "' via " + name +
+                   (m.ok ? "" : " FAILED (" + m.reason + ")");
+    if (m.aborted) return m;
+    if (m.ok) return std::nullopt;
+  }
+  Motion m;
+  m.reason = what + ": the arm stands in a contact (" + from + ") and no escape (" +
+             std::to_string(escapes.size()) + " tried: retreat, scan viewpoints" + (config_.home_q ? ", home_q" : "") +
+             ") is free beyond the first " + std::to_string(config_.motion.recovery_relax_deg) + " deg";
+  recoveries_ += (recoveries_.empty() ? "" : "; ") + std::string("from '") + from + "': no free escape";
+  return m;
+}
+
 ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const std::string& what) {
+  updateOtherArm();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   return execute(planner_.planToJoints(checker_, start, goal), goal, what);
 }
 
 ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
+  updateOtherArm();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp);
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
@@ -299,6 +396,7 @@ const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eige
 SkillOutcome ArmSkills::run(const ArmTask& task) {
   task_id_ = task.id;
   timings_.clear();
+  recoveries_.clear();
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
     case SkillKind::kMoveAlong: return moveAlong(task);
@@ -607,11 +705,13 @@ SkillOutcome ArmSkills::retreat(const ArmTask&) {
 SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& proposal) {
   task_id_ = task.id;
   timings_.clear();
+  recoveries_.clear();
   proposal = PathProposalResult{};
   if (task.green_positions.empty() || task.green_positions.size() != task.green_ids.size()) {
     proposal.reason = "the request names no green nodes (or ids and positions differ in length)";
     return fail(proposal.reason);
   }
+  updateOtherArm();
   const planning::HeuristicPositioning positioning(model_, world_T_root_, intrinsics_);
   const planning::PositioningResult ranked =
       positioning.rank(task.apple_position, task.green_positions, currentJoints(), {}, &checker_);

@@ -45,6 +45,8 @@ struct SimArmDriver::Io {
   std::unique_ptr<transport::Subscriber<m::RgbdFrame>> camera;
   std::unique_ptr<transport::Subscriber<m::GripperState>> gripper_state;
   std::unique_ptr<transport::Subscriber<m::SimClock>> clock;
+  std::unique_ptr<transport::Subscriber<m::JointState>> other_joint_states;
+  std::unique_ptr<transport::Subscriber<m::JointTrajectory>> other_trajectory;
   std::unique_ptr<transport::Publisher<m::JointTrajectory>> trajectory;
   std::unique_ptr<transport::Publisher<m::JointCommand>> joint_command;
   std::unique_ptr<transport::Publisher<m::GripperCommand>> gripper_command;
@@ -98,6 +100,32 @@ SimArmDriver::SimArmDriver(transport::Participant& participant, control::ArmRole
         clock_s_ = std::max(clock_s_, seconds(c.stamp()));
         clock_seen_ = true;
       });
+  const control::ArmRole other_role = role == control::ArmRole::kGrasp ? control::ArmRole::kSearch : control::ArmRole::kGrasp;
+  const transport::Arm other = topicArm(other_role);
+  const m::ArmRole theirs = messageArm(other_role);
+  io_->other_joint_states = std::make_unique<transport::Subscriber<m::JointState>>(
+      participant, transport::topics::jointStates(other), QosClass::kStream, queue_, [this, theirs](m::JointState&& s) {
+        if (s.arm() != theirs || s.position().size() != 6) return;
+        control::JointReading r;
+        r.stamp_s = seconds(s.stamp());
+        r.position = toJoints(s.position());
+        std::lock_guard<std::mutex> lock(mutex_);
+        other_joints_ = r;
+      });
+  io_->other_trajectory = std::make_unique<transport::Subscriber<m::JointTrajectory>>(
+      participant, transport::topics::jointTrajectory(other), QosClass::kReliable, queue_,
+      [this, theirs](m::JointTrajectory&& t) {
+        if (t.arm() != theirs) return;
+        std::vector<std::pair<double, core::JointVector6>> knots;
+        knots.reserve(t.points().size());
+        for (const m::JointTrajectoryPoint& p : t.points()) {
+          if (p.positions().size() == 6) knots.emplace_back(p.time_from_start(), toJoints(p.positions()));
+        }
+        std::lock_guard<std::mutex> lock(mutex_);
+        // Like the simulator, a new trajectory replaces the one still running.
+        other_trajectory_start_s_ = seconds(t.stamp());
+        other_trajectory_ = std::move(knots);
+      });
   io_->trajectory = std::make_unique<transport::Publisher<m::JointTrajectory>>(
       participant, transport::topics::jointTrajectory(arm), QosClass::kReliable);
   io_->joint_command = std::make_unique<transport::Publisher<m::JointCommand>>(
@@ -129,6 +157,18 @@ std::shared_ptr<const control::CameraFrame> SimArmDriver::newestFrame() const {
 std::optional<control::GripperReading> SimArmDriver::gripper() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return gripper_;
+}
+
+std::optional<control::OtherArmReading> SimArmDriver::otherArm() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!other_joints_) return std::nullopt;
+  control::OtherArmReading r;
+  r.stamp_s = other_joints_->stamp_s;
+  r.current = other_joints_->position;
+  for (const auto& [t, q] : other_trajectory_) {
+    if (other_trajectory_start_s_ + t > clock_s_) r.remaining.push_back(q);
+  }
+  return r;
 }
 
 double SimArmDriver::now() const {

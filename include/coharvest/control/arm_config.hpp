@@ -49,6 +49,13 @@ struct MotionSettings {
   /// steps that move no point further). The scenes' start poses put the camera within 5 mm of
   /// the wrist, so more than ~4 mm would call them colliding and freeze the arm.
   double link_padding_m = 0.004;
+  /// When the arm stands where its checker sees a self or ground contact (after a disturbed
+  /// move, e.g. pushed by a branch), the escape move may keep that same contact for its first
+  /// this many degrees on every joint, and must be free after. More would let the escape drag
+  /// the links through each other; less and a pose a few degrees into a contact cannot leave.
+  double recovery_relax_deg = 5.0;
+  /// The first escape tried: back along -tool z by this much (m), out of what the cup met.
+  double recovery_retreat_m = 0.05;
 };
 
 /// Approach, grasp, place and retreat geometry.
@@ -85,6 +92,9 @@ struct ArmConfig {
   std::filesystem::path camera_intrinsics = "third_party_configs/realsense/d435_color_640x480.yaml";
   /// World pose of the controller Base frame (URDF link `base`, the IK reference).
   Eigen::Isometry3d world_T_base = Eigen::Isometry3d::Identity();
+  /// World pose of the other arm's Base frame (from the scene's arms.<other role>; the same
+  /// UR5 model). Unset: motions are not checked against the other arm.
+  std::optional<Eigen::Isometry3d> other_world_T_base;
   core::JointVector6 initial_q = core::JointVector6::Zero();  ///< informational; the driver reports the real joints
   DetectorSettings detector;
   std::vector<core::JointVector6> scan_viewpoints;  ///< rad (the file gives degrees)
@@ -92,6 +102,9 @@ struct ArmConfig {
   /// PLACE releases with the TCP here (world, m), the tool kept as it left the apple: a short
   /// move over a bin that stands near the picking poses. Unset: PLACE goes to bin_q.
   std::optional<Eigen::Vector3d> bin_drop_xyz;
+  /// The last escape from an invalid start, after the retreat and the scan viewpoints: a pose
+  /// known to be free (rad; the file gives home_q_deg). Unset: none.
+  std::optional<core::JointVector6> home_q;
   MotionSettings motion;
   GraspSettings grasp;
   ConnectSettings connect;
@@ -105,7 +118,8 @@ struct ArmConfig {
 [[nodiscard]] ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source);
 
 /// Takes the arm's base pose and initial joints from a simulator scene file (its
-/// `arms.<role>` block: base_xyz, base_rpy_deg, initial_q_deg). Throws core::InputError.
+/// `arms.<role>` block: base_xyz, base_rpy_deg, initial_q_deg), and the other arm's base pose
+/// from its block when the scene has one. Throws core::InputError.
 void applyScene(ArmConfig& config, const std::filesystem::path& scene_file);
 
 }  // namespace coharvest::control

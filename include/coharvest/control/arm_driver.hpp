@@ -4,6 +4,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -46,9 +47,21 @@ struct GripperReading {
 /// What the arm process needs from an arm, its wrist camera and its vacuum cup. `sim` (the
 /// simulator over DDS) implements it now; a UR5 RTDE + RealSense driver must fit the same calls.
 /// Every method may be called from any thread.
+/// The other arm, as far as this arm's driver has heard: its newest joints and what is left
+/// of its newest trajectory, so that this arm's motions can keep clear of both.
+struct OtherArmReading {
+  double stamp_s = 0.0;  ///< of `current`
+  core::JointVector6 current = core::JointVector6::Zero();
+  /// Positions of its newest trajectory not yet passed (driver clock), in time order; empty
+  /// when it has none running.
+  std::vector<core::JointVector6> remaining;
+};
+
 class ArmDriver {
  public:
   virtual ~ArmDriver() = default;
+  /// The other arm; nullopt when this driver does not follow it (or has heard nothing yet).
+  [[nodiscard]] virtual std::optional<OtherArmReading> otherArm() const { return std::nullopt; }
 
   /// Newest joint state; nullopt until the first one arrived.
   [[nodiscard]] virtual std::optional<JointReading> joints() const = 0;

@@ -99,6 +99,9 @@ class ArmSkills {
   /// "what planned/took s" (driver clock), for the log that sizes the coordinator's timeouts.
   [[nodiscard]] const std::string& motionTimings() const { return timings_; }
   [[nodiscard]] bool abortRequested() const { return abort_.load(); }
+  /// The control thread, after run()/connect(): each escape from an invalid start the last
+  /// command made ("from <contact> via <escape>"), empty when none.
+  [[nodiscard]] const std::string& recoveries() const { return recoveries_; }
 
   /// The TCP now (world), from the driver's joints.
   [[nodiscard]] std::optional<Eigen::Vector3d> tcpNow() const;
@@ -118,6 +121,19 @@ class ArmSkills {
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what);
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what);
+  /// When the current joints fail the checker with a self or ground contact, moves the arm out
+  /// (back along -tool z, else a straight joint move to the nearest scan viewpoint, else to
+  /// home_q), the contact it stands in tolerated for the first motion.recovery_relax_deg only.
+  /// nullopt: the start is valid now; a Motion: the escape failed or was aborted.
+  [[nodiscard]] std::optional<Motion> escapeInvalidStart(const std::string& what);
+  /// Gives the checker the other arm as the driver last heard of it (its joints now and what
+  /// is left of its trajectory), before every plan; without a reading, or without its base
+  /// pose in the config, there is no other arm to check against.
+  void updateOtherArm();
+  /// The straight move start -> goal is free, except that states within the relax distance of
+  /// `start` may keep `contact` (the same pair of links, or the same link in the ground).
+  [[nodiscard]] bool escapeIsFree(const core::JointVector6& start, const core::JointVector6& goal,
+                                  const planning::CollisionDetail& contact) const;
   /// Waits until the arm is at rest; returns the time rest was seen, nullopt on abort/timeout.
   [[nodiscard]] std::optional<double> waitForRest(double timeout_s);
   [[nodiscard]] std::optional<PerceivedFrame> stillFrame(std::string& reason);
@@ -141,6 +157,8 @@ class ArmSkills {
   std::atomic<bool> abort_{false};
   std::uint64_t task_id_ = 0;  ///< the command the trajectories sent belong to
   std::string timings_;
+  std::string recoveries_;
+  std::optional<Eigen::Isometry3d> other_world_T_root_;
 };
 
 }  // namespace coharvest::control

@@ -6,6 +6,8 @@
 #include <mutex>
 #include <optional>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "coharvest/control/arm_driver.hpp"
 #include "coharvest/transport/message_queue.hpp"
@@ -29,6 +31,8 @@ class SimArmDriver : public control::ArmDriver {
   [[nodiscard]] std::optional<control::JointReading> joints() const override;
   [[nodiscard]] std::shared_ptr<const control::CameraFrame> newestFrame() const override;
   [[nodiscard]] std::optional<control::GripperReading> gripper() const override;
+  /// From the other arm's rt/<other>/joint_states and rt/<other>/joint_trajectory.
+  [[nodiscard]] std::optional<control::OtherArmReading> otherArm() const override;
   void executeTrajectory(const planning::JointTrajectory& trajectory, std::uint64_t command_id) override;
   void holdPosition(const core::JointVector6& q) override;
   void setVacuum(bool on) override;
@@ -47,6 +51,9 @@ class SimArmDriver : public control::ArmDriver {
   std::optional<control::JointReading> joints_;
   std::shared_ptr<const control::CameraFrame> frame_;
   std::optional<control::GripperReading> gripper_;
+  std::optional<control::JointReading> other_joints_;
+  double other_trajectory_start_s_ = 0.0;
+  std::vector<std::pair<double, core::JointVector6>> other_trajectory_;  ///< (time from start, position)
   double clock_s_ = 0.0;
   bool clock_seen_ = false;
   std::atomic<std::uint64_t> frames_received_{0};

@@ -450,6 +450,7 @@ struct ArmNode::Impl {
          << std::setprecision(2) << std::fixed << driver.now() - start_sim << " s sim (" << wall << " s wall): " << outcome.reason
          << (outcome.target_absent ? " [target absent]" : "") << (outcome.holding_apple ? " [holding]" : "");
     if (!skills.motionTimings().empty()) line << " | motions planned/took: " << skills.motionTimings();
+    if (!skills.recoveries().empty()) line << " | RECOVERED from an invalid start: " << skills.recoveries();
     log(line.str());
   }
 

@@ -72,6 +72,9 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {replaced("velocity_scale: 0.4", "velocity_scale: fast"), "'motion.velocity_scale'"},
       {replaced("standoff_m: 0.1", "standof_m: 0.1"), "'grasp.standof_m'"},
       {kValid + "colour: red\n", "'colour'"},
+      {kValid + "home_q_deg: [0, -90, 90]\n", "'home_q_deg'"},
+      {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 45"), "'motion.recovery_relax_deg'"},
+      {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_retreat_m: -0.1"), "'motion.recovery_retreat_m'"},
   };
   for (const Case& c : cases) {
     const std::string message = errorOf(c.text);
@@ -115,6 +118,20 @@ TEST(ArmConfigTest, DetectorFiltersDefaultOffAndParse) {
       replaced("confidence: 0.3", "confidence: 0.3, max_range_m: 1.6, min_observation_score: 0.35"), "arm.yaml");
   EXPECT_DOUBLE_EQ(c.detector.max_range_m, 1.6);
   EXPECT_DOUBLE_EQ(c.detector.min_observation_score, 0.35);
+}
+
+TEST(ArmConfigTest, RecoverySettingsDefaultAndParse) {
+  const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
+  EXPECT_FALSE(d.home_q.has_value());
+  EXPECT_DOUBLE_EQ(d.motion.recovery_relax_deg, 5.0);
+  const ArmConfig c = parseArmConfig(
+      replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 3, recovery_retreat_m: 0.04") +
+          "home_q_deg: [-90, -110, 100, 10, -180, -90]\n",
+      "arm.yaml");
+  EXPECT_DOUBLE_EQ(c.motion.recovery_relax_deg, 3.0);
+  EXPECT_DOUBLE_EQ(c.motion.recovery_retreat_m, 0.04);
+  ASSERT_TRUE(c.home_q.has_value());
+  EXPECT_NEAR((*c.home_q)[1], -110.0 * 3.14159265358979323846 / 180.0, 1e-9);
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

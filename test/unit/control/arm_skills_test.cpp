@@ -252,6 +252,133 @@ TEST(ArmSkillsTest, AbortStopsTheArmMidMoveAndEndsAborted) {
   EXPECT_TRUE(rig.observations.empty());
 }
 
+// The skills' checker, rebuilt here: ground only, the config's padding.
+planning::ArmCollisionChecker skillsChecker(const core::RobotModel& model, const ArmConfig& config) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
+  planning::WorldObstacles ground;
+  ground.ground_plane = true;
+  planning::CollisionCheckConfig c;
+  c.link_padding_m = config.motion.link_padding_m;
+  c.max_step_displacement_m = config.motion.link_padding_m;
+  return planning::ArmCollisionChecker(model, config.world_T_base * model.pose(zero, 0, model.linkIndex("base")),
+                                       ground, c);
+}
+
+/// A pose `depth_deg` past where turning one joint away from `from` first makes a self or
+/// ground contact, as a disturbed move leaves the arm; nullopt when no joint gets there within 90 deg.
+std::optional<core::JointVector6> justInsideAContact(const planning::ArmCollisionChecker& checker,
+                                                     const core::JointVector6& from, double depth_deg) {
+  for (int joint : {1, 2, 3}) {
+    for (double sign : {1.0, -1.0}) {
+      for (double a = 0.5; a <= 90.0; a += 0.5) {
+        core::JointVector6 q = from;
+        q[joint] += sign * a * kDeg;
+        const planning::StateValidity v = checker.check(q);
+        if (v == planning::StateValidity::kValid) continue;
+        if (v != planning::StateValidity::kSelfCollision && v != planning::StateValidity::kGroundCollision) break;
+        q[joint] += sign * depth_deg * kDeg;
+        if (checker.check(q) == v) return q;
+        break;
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+TEST(ArmSkillsTest, AnArmLeftInAContactEscapesBeforeTheCommandedMove) {
+  ArmConfig config = graspConfig();
+  config.world_T_base.translation().z() = 0.45;  // low enough for the arm to reach the ground
+  Rig probe(config);
+  const planning::ArmCollisionChecker checker = skillsChecker(probe.model, config);
+  ASSERT_EQ(checker.check(config.scan_viewpoints.front()), planning::StateValidity::kValid);
+  const std::optional<core::JointVector6> stuck = justInsideAContact(checker, config.scan_viewpoints.front(), 1.5);
+  ASSERT_TRUE(stuck.has_value()) << "no self or ground contact near the viewpoint";
+  config.initial_q = *stuck;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const SkillOutcome outcome = rig.skills.run(ArmTask{21, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_EQ(rig.observations.size(), config.scan_viewpoints.size());
+  ASSERT_FALSE(rig.skills.recoveries().empty());
+  EXPECT_EQ(rig.skills.recoveries().find("FAILED"), std::string::npos) << rig.skills.recoveries();
+  // The escape left from where the arm stood and ended in a free pose (when it ends at
+  // viewpoint 1 the move there is empty and not sent; the move to viewpoint 2 follows).
+  ASSERT_GE(rig.driver.trajectories.size(), 2U) << rig.skills.recoveries();
+  const planning::JointTrajectory& escape = rig.driver.trajectories.front();
+  EXPECT_LT((escape.sample(0.0).position - *stuck).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_EQ(checker.check(escape.sample(escape.duration()).position), planning::StateValidity::kValid);
+  // Only within the relaxed first degrees may the escape touch anything.
+  const double relax = config.motion.recovery_relax_deg * kDeg;
+  for (double t = 0.0; t <= escape.duration(); t += escape.duration() / 200.0) {
+    const core::JointVector6 q = escape.sample(t).position;
+    if ((q - *stuck).cwiseAbs().maxCoeff() > relax + 1e-6) {
+      EXPECT_EQ(checker.check(q), planning::StateValidity::kValid) << "at t = " << t;
+    }
+  }
+}
+
+TEST(ArmSkillsTest, AnArmDeepInAContactRefusesToDragItsLinksOut) {
+  ArmConfig config = graspConfig();
+  config.world_T_base.translation().z() = 0.45;
+  config.motion.recovery_relax_deg = 0.0;  // no contact may be kept at all: no escape is free
+  Rig probe(config);
+  const planning::ArmCollisionChecker checker = skillsChecker(probe.model, config);
+  const std::optional<core::JointVector6> stuck = justInsideAContact(checker, config.scan_viewpoints.front(), 1.5);
+  ASSERT_TRUE(stuck.has_value());
+  config.initial_q = *stuck;
+  Rig rig(config);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{22, SkillKind::kRetreat, {}, std::nullopt, 0.0});
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_NE(outcome.reason.find("stands in a contact"), std::string::npos) << outcome.reason;
+  EXPECT_NE(rig.skills.recoveries().find("no free escape"), std::string::npos) << rig.skills.recoveries();
+  EXPECT_TRUE(rig.driver.trajectories.empty());
+}
+
+TEST(ArmSkillsTest, AMoveIntoTheOtherArmIsRefused) {
+  ArmConfig config = graspConfig();
+  config.initial_q = config.scan_viewpoints[1];  // clear of the other arm placed below
+  Rig probe(config);
+  const CameraPoseModel poses(probe.model, config.world_T_base);
+  // The other arm, upright, stands just beyond the TCP at viewpoint 1 (seen from viewpoint 2):
+  // the nearest place where viewpoint 1 touches it and viewpoint 2 does not.
+  const core::JointVector6 upright = deg(0, -90, 0, -90, 0, 0);
+  planning::ArmCollisionChecker checker = skillsChecker(probe.model, config);
+  const Eigen::Vector3d tcp1 = poses.worldTTcp(config.scan_viewpoints[0]).translation();
+  Eigen::Vector3d away = tcp1 - poses.worldTTcp(config.scan_viewpoints[1]).translation();
+  away.z() = 0.0;
+  away.normalize();
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(probe.model.dof());
+  std::optional<Eigen::Isometry3d> placed;
+  for (double k = 0.0; k <= 0.4 && !placed; k += 0.01) {
+    Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+    base.translation() = tcp1 + away * k - Eigen::Vector3d(0.0, 0.0, 0.05);
+    checker.setOtherArm(probe.model, base * probe.model.pose(zero, 0, probe.model.linkIndex("base")),
+                        std::vector<Eigen::VectorXd>{upright});
+    if (checker.check(config.scan_viewpoints[0]) == planning::StateValidity::kOtherArmCollision &&
+        checker.check(config.scan_viewpoints[1]) == planning::StateValidity::kValid) {
+      placed = base;
+    }
+  }
+  ASSERT_TRUE(placed.has_value()) << "no place for the other arm that blocks viewpoint 1 only";
+  const Eigen::Isometry3d other = *placed;
+  config.other_world_T_base = other;
+  {
+    Rig rig(config);  // the other arm's pose known, but no reading of it: nothing to avoid
+    const SkillOutcome outcome = rig.skills.run(ArmTask{23, SkillKind::kScan, {}, std::nullopt, 0.0});
+    ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+    EXPECT_EQ(rig.observations.size(), 2U);
+  }
+  Rig rig(config);
+  rig.driver.other = OtherArmReading{0.0, upright, {}};
+  const SkillOutcome blocked = rig.skills.run(ArmTask{24, SkillKind::kScan, {}, std::nullopt, 0.0});
+  // Viewpoint 1 is inside the other arm: only viewpoint 2 was reached.
+  ASSERT_EQ(rig.observations.size(), 1U) << blocked.reason;
+  EXPECT_LT((rig.observations.front().frame.joints - config.scan_viewpoints[1]).cwiseAbs().maxCoeff(), 0.02);
+  for (const planning::JointTrajectory& t : rig.driver.trajectories) {
+    EXPECT_GT((t.sample(t.duration()).position - config.scan_viewpoints[0]).cwiseAbs().maxCoeff(), 0.02);
+  }
+}
+
 TEST(ArmSkillsTest, LookAtPosePointsTheCupAxisAtTheTarget) {
   const Eigen::Vector3d p(0.1, 0.2, 0.3);
   const Eigen::Vector3d target(0.5, -0.1, 0.9);

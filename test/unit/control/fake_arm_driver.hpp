@@ -33,6 +33,7 @@ class FakeArmDriver : public ArmDriver {
     return frame_;
   }
   std::optional<GripperReading> gripper() const override { return GripperReading{now_, vacuum_, holding_}; }
+  std::optional<OtherArmReading> otherArm() const override { return other; }
 
   void executeTrajectory(const planning::JointTrajectory& trajectory, std::uint64_t) override {
     trajectories.push_back(trajectory);
@@ -83,6 +84,8 @@ class FakeArmDriver : public ArmDriver {
   }
 
   std::vector<planning::JointTrajectory> trajectories;
+  /// What otherArm() reports (the test poses the other arm).
+  std::optional<OtherArmReading> other;
   std::vector<bool> vacuum_commands;
   int holds = 0;
   /// Decides whether vacuum on at joints q seals an apple.
