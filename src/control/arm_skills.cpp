@@ -512,6 +512,20 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
         }
       }
     }
+    if (!task.target && !m.ok && !m.aborted && !m.planned) {
+      // A move with no apple to look at (the coordinator's recovery to a green node) keeps the
+      // tool as it is, which fails when the arm stands somewhere else entirely (after a restart it
+      // may be over the bin). Face the tool outwards, away from the shoulder, level: the way the
+      // arm looked when it stood at its green nodes.
+      Eigen::Vector3d outward = task.waypoints[i] - config_.world_T_base.translation();
+      outward.z() = 0.0;
+      if (outward.norm() > 1e-6) {
+        const Eigen::Isometry3d facing =
+            lookAtPose(task.waypoints[i], task.waypoints[i] + outward.normalized(), now.linear());
+        Motion retry = moveToPose(facing, what);
+        if (retry.ok || retry.aborted || retry.planned) m = std::move(retry);
+      }
+    }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);
     std::string reason;
