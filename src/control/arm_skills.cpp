@@ -495,35 +495,37 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
     const std::string what = "waypoint " + std::to_string(i + 1) + "/" + std::to_string(task.waypoints.size()) + " " +
                              fmt(task.waypoints[i]);
     Motion m = moveToPose(goal, what);
-    if (task.target && !m.ok && !m.aborted && !m.planned) {
-      // Looking at the apple from a waypoint on the far side of the shoulder can ask the wrist
-      // for the impossible (In-Image paths start wherever the Grasp arm was). Half-way to the
-      // look, then the tool as it is: the last waypoint's look is what the approach needs, and
-      // the approach re-aims from wherever it starts.
-      Eigen::Isometry3d half = goal;
-      half.linear() = Eigen::Quaterniond(now.linear()).slerp(0.5, Eigen::Quaterniond(goal.linear())).toRotationMatrix();
-      Eigen::Isometry3d kept = now;
-      kept.translation() = task.waypoints[i];
-      for (const Eigen::Isometry3d& alternative : {half, kept}) {
+    if (!m.ok && !m.aborted && !m.planned) {
+      std::vector<Eigen::Isometry3d> alternatives;
+      if (task.target) {
+        // Looking at the apple from a waypoint on the far side of the shoulder can ask the wrist
+        // for the impossible (In-Image paths start wherever the Grasp arm was). Half-way to the
+        // look, then the tool as it is: the last waypoint's look is what the approach needs, and
+        // the approach re-aims from wherever it starts.
+        Eigen::Isometry3d half = goal;
+        half.linear() =
+            Eigen::Quaterniond(now.linear()).slerp(0.5, Eigen::Quaterniond(goal.linear())).toRotationMatrix();
+        Eigen::Isometry3d kept = now;
+        kept.translation() = task.waypoints[i];
+        alternatives = {half, kept};
+      } else {
+        // A move with no apple to look at (the coordinator's recovery to a green node) keeps the
+        // tool as it is, which fails when the arm stands somewhere else entirely (after a restart
+        // it may be over the bin). Face the tool outwards, away from the shoulder, level: the way
+        // the arm looked when it stood at its green nodes.
+        Eigen::Vector3d outward = task.waypoints[i] - config_.world_T_base.translation();
+        outward.z() = 0.0;
+        if (outward.norm() > 1e-6) {
+          alternatives.push_back(
+              lookAtPose(task.waypoints[i], task.waypoints[i] + outward.normalized(), now.linear()));
+        }
+      }
+      for (const Eigen::Isometry3d& alternative : alternatives) {
         Motion retry = moveToPose(alternative, what);
         if (retry.ok || retry.aborted || retry.planned) {
           m = std::move(retry);
           break;
         }
-      }
-    }
-    if (!task.target && !m.ok && !m.aborted && !m.planned) {
-      // A move with no apple to look at (the coordinator's recovery to a green node) keeps the
-      // tool as it is, which fails when the arm stands somewhere else entirely (after a restart it
-      // may be over the bin). Face the tool outwards, away from the shoulder, level: the way the
-      // arm looked when it stood at its green nodes.
-      Eigen::Vector3d outward = task.waypoints[i] - config_.world_T_base.translation();
-      outward.z() = 0.0;
-      if (outward.norm() > 1e-6) {
-        const Eigen::Isometry3d facing =
-            lookAtPose(task.waypoints[i], task.waypoints[i] + outward.normalized(), now.linear());
-        Motion retry = moveToPose(facing, what);
-        if (retry.ok || retry.aborted || retry.planned) m = std::move(retry);
       }
     }
     if (m.aborted) return aborted(m.reason);
