@@ -177,6 +177,8 @@ std::string_view toString(MoveStatus status) {
       return "no path found";
     case MoveStatus::kValidationFailed:
       return "validation failed";
+    case MoveStatus::kCancelled:
+      return "cancelled";
   }
   return "unknown";
 }
@@ -840,8 +842,13 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     }
     problem->setStartAndGoalStates(start_state, goal_state);
     const internal::BudgetedSolve solve =
-        internal::solveRrtConnect(si, problem, config_.rrt_range_rad, config_.max_iterations);
+        internal::solveRrtConnect(si, problem, config_.rrt_range_rad, config_.max_iterations, cancelled_);
     result.iterations = solve.iterations;
+    if (solve.cancelled) {
+      result.status = MoveStatus::kCancelled;
+      result.reason = "RRT-Connect was cancelled after " + std::to_string(solve.iterations) + " iterations";
+      return result;
+    }
     if (!solve.solved) {
       result.status = MoveStatus::kNoPathFound;
       result.reason = "the straight move collides and RRT-Connect found no path within " +

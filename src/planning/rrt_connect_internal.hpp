@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -18,21 +19,29 @@ namespace coharvest::planning::internal {
 struct BudgetedSolve {
   bool solved = false;           ///< an exact solution is in the problem definition
   std::uint32_t iterations = 0;  ///< termination checks used, at most the budget
+  bool cancelled = false;        ///< `cancelled()` said stop before the budget ran out
 };
 
 /// Runs RRT-Connect on `problem` for at most `max_iterations` termination checks: a count, not
-/// a clock, so that an answer does not depend on how loaded the machine is.
+/// a clock, so that an answer does not depend on how loaded the machine is. `cancelled`, when
+/// set, is asked every few iterations: a STOP must not wait for a search that may take seconds.
 inline BudgetedSolve solveRrtConnect(const ompl::base::SpaceInformationPtr& si,
                                      const ompl::base::ProblemDefinitionPtr& problem, double range,
-                                     std::uint32_t max_iterations) {
+                                     std::uint32_t max_iterations,
+                                     const std::function<bool()>& cancelled = {}) {
   auto planner = std::make_shared<ompl::geometric::RRTConnect>(si);
   planner->setRange(range);
   planner->setProblemDefinition(problem);
   planner->setup();
   std::uint32_t iterations = 0;
-  const ompl::base::PlannerTerminationCondition stop([&] { return ++iterations > max_iterations; });
+  bool was_cancelled = false;
+  const ompl::base::PlannerTerminationCondition stop([&] {
+    if (cancelled && iterations % 32 == 0 && cancelled()) was_cancelled = true;
+    return was_cancelled || ++iterations > max_iterations;
+  });
   const ompl::base::PlannerStatus status = planner->solve(stop);
-  return {status == ompl::base::PlannerStatus::EXACT_SOLUTION, std::min(iterations, max_iterations)};
+  const bool solved = status == ompl::base::PlannerStatus::EXACT_SOLUTION;
+  return {solved, std::min(iterations, max_iterations), was_cancelled && !solved};
 }
 
 /// Greedy shortcutting, deterministic (OMPL's own simplifier draws random numbers): from each

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -218,7 +219,8 @@ enum class MoveStatus : std::uint8_t {
   kNoIkSolution,    ///< the target pose has no IK solution within the joint limits
   kGoalInvalid,     ///< every IK solution (or the given goal) collides
   kNoPathFound,     ///< RRT-Connect found nothing within max_iterations
-  kValidationFailed ///< the final path failed the dense re-check (never returned)
+  kValidationFailed, ///< the final path failed the dense re-check (never returned)
+  kCancelled         ///< the owner's cancellation (a STOP, a newer command) ended the search
 };
 [[nodiscard]] std::string_view toString(MoveStatus status);
 
@@ -247,6 +249,10 @@ class JointSpacePlanner {
   [[nodiscard]] const JointSpacePlannerConfig& config() const { return config_; }
   [[nodiscard]] const core::UrInverseKinematics& ik() const { return ik_; }
 
+  /// Asked during RRT-Connect searches; true ends the search with MoveStatus::kCancelled. The
+  /// arm's control thread sets it to its abort flag so that a STOP interrupts planning too.
+  void setCancellation(std::function<bool()> cancelled) { cancelled_ = std::move(cancelled); }
+
   /// Move to `world_T_tip` (pose of the tip frame in the world), the arm standing where the
   /// checker places it. Deterministic for a given seed.
   [[nodiscard]] MoveResult planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
@@ -262,6 +268,7 @@ class JointSpacePlanner {
   core::UrInverseKinematics ik_;
   Eigen::Isometry3d root_T_ik_base_;
   core::JointVector6 velocity_limits_;
+  std::function<bool()> cancelled_;
 };
 
 }  // namespace coharvest::planning

@@ -192,6 +192,35 @@ TEST_F(JointSpacePlannerTest, MovesThatCannotBeValidatedAreRefusedWithAReason) {
   EXPECT_THAT(far.reason, HasSubstr("no IK solution within the joint limits for tcp"));
 }
 
+TEST_F(JointSpacePlannerTest, CancellationEndsAnRrtConnectSearch) {
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  ASSERT_FALSE(checker.checkMotion(left_, right_).valid);  // the search is needed
+
+  JointSpacePlanner planner(model_);
+  int asked = 0;
+  planner.setCancellation([&asked] {
+    ++asked;
+    return true;
+  });
+  const MoveResult cancelled = planner.planToJoints(checker, left_, right_, 7);
+  EXPECT_EQ(cancelled.status, MoveStatus::kCancelled);
+  EXPECT_TRUE(cancelled.path.empty());
+  EXPECT_GE(asked, 1);
+  EXPECT_EQ(cancelled.iterations, 0U);  // asked before the first iteration
+  EXPECT_THAT(cancelled.reason, HasSubstr("cancelled"));
+
+  // Never cancelled: the same search succeeds, so the status above came from the cancellation.
+  planner.setCancellation([] { return false; });
+  EXPECT_TRUE(planner.planToJoints(checker, left_, right_, 7).planned());
+  // A free straight move needs no search and is never cancelled.
+  planner.setCancellation([] { return true; });
+  const ArmCollisionChecker open(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
+  EXPECT_TRUE(planner.planToJoints(open, left_, right_).planned());
+}
+
 TEST_F(JointSpacePlannerTest, PlanToPoseEndsAtThePose) {
   const Eigen::Isometry3d world_T_a = translation(0.2, -0.1, 0.0);
   const ArmCollisionChecker checker(model_, world_T_a, {});
