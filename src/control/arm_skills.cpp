@@ -110,6 +110,8 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
       checker_(model, world_T_root_, groundOnly(), collisionConfig(config)),
       planner_(model, plannerConfig(config)) {
   if (config.other_world_T_base) other_world_T_root_ = worldTRoot(model, *config.other_world_T_base);
+  // A STOP or a newer command must not wait for an RRT-Connect search to run out of iterations.
+  planner_.setCancellation([this] { return abort_.load(); });
 }
 
 void ArmSkills::updateOtherArm() {
@@ -179,11 +181,16 @@ SkillOutcome ArmSkills::aborted(std::string reason) {
   return o;
 }
 
+// A joint this far from its goal when the move should long be over was stopped by contact; a
+// tracking or settling problem leaves errors of the order of arrival_tolerance_rad.
+constexpr double kBlockedErrorRad = 0.1;
+
 ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
                                      const std::string& what) {
   Motion m;
   if (!move.planned()) {
     m.reason = what + ": " + std::string(planning::toString(move.status)) + (move.reason.empty() ? "" : " (" + move.reason + ")");
+    m.aborted = move.status == planning::MoveStatus::kCancelled;
     return m;
   }
   m.planned = true;
@@ -214,8 +221,17 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     if (driver_.now() >= deadline) {
       const double error = j ? (j->position - goal).cwiseAbs().maxCoeff() : std::numeric_limits<double>::infinity();
       std::ostringstream s;
-      s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
-        << " s (largest joint error " << error << " rad)";
+      if (j && error > kBlockedErrorRad) {
+        // Far short of a goal that the plan says is free: the arm ran into something the plan
+        // did not know (a branch). Stop pushing; retrying the same move meets it again, so the
+        // coordinator counts this against the target, not against the arm.
+        driver_.holdPosition(j->position);
+        s << what << ": blocked: the arm stopped " << error << " rad short of the goal after "
+          << duration + config_.motion.settle_timeout_s << " s (it met something the plan did not know of)";
+      } else {
+        s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
+          << " s (largest joint error " << error << " rad)";
+      }
       m.reason = s.str();
       return m;
     }
@@ -309,6 +325,7 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
                           move.status == planning::MoveStatus::kGoalInvalid)) {
     // The roll about the view axis is free: try the wrist turned, nearest turn first.
     for (const double roll : {kPi / 2.0, -kPi / 2.0, kPi}) {
+      if (abort_.load()) break;
       Eigen::Isometry3d rolled = world_T_tcp;
       rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
       planning::MoveResult alternative = planner_.planToPose(checker_, start, rolled);

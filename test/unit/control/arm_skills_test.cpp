@@ -239,6 +239,27 @@ TEST(ArmSkillsTest, RetreatBacksAwayAlongTheToolAxis) {
   EXPECT_NEAR(moved.dot(-before.linear().col(2)), rig.config.grasp.retreat_m, 0.01);
 }
 
+TEST(ArmSkillsTest, AMoveStoppedShortByAnUnknownObstacleFailsAsBlockedAndStopsPushing) {
+  Rig rig;
+  const core::JointVector6 start = rig.driver.joints()->position;
+  const core::JointVector6 goal = rig.config.scan_viewpoints[1];
+  ASSERT_GT((goal - start).cwiseAbs().maxCoeff(), 0.15);  // far enough to be stopped > 0.1 rad short
+  const int joint = [&] {
+    Eigen::Index j = 0;
+    (goal - start).cwiseAbs().maxCoeff(&j);
+    return static_cast<int>(j);
+  }();
+  // A branch a fifth of the way: the joint cannot pass it.
+  const double wall = start[joint] + (goal[joint] - start[joint]) / 5.0;
+  const double direction = goal[joint] > start[joint] ? 1.0 : -1.0;
+  rig.driver.blocks = [&](const core::JointVector6& q) { return direction * (q[joint] - wall) > 0.0; };
+  const int holds_before = rig.driver.holds;
+  const SkillOutcome outcome = rig.skills.run(ArmTask{13, SkillKind::kScan, {}, std::nullopt, 0.0});
+  // The scan goes on past an unreachable viewpoint; the blocked one is named in the reason.
+  EXPECT_NE(outcome.reason.find("blocked: the arm stopped"), std::string::npos) << outcome.reason;
+  EXPECT_GT(rig.driver.holds, holds_before);  // it stopped pushing into the obstacle
+}
+
 TEST(ArmSkillsTest, AbortStopsTheArmMidMoveAndEndsAborted) {
   Rig rig;
   rig.driver.on_wait = [&](double t) {

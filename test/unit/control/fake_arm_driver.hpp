@@ -61,8 +61,12 @@ class FakeArmDriver : public ArmDriver {
     if (active_) {
       const double t = now_ - start_;
       const planning::JointTrajectorySample s = active_->sample(t);
-      q_ = s.position;
-      v_ = s.velocity;
+      if (blocks && blocks(s.position)) {
+        v_.setZero();  // an unseen branch: the arm stays where it met it, the trajectory runs on
+      } else {
+        q_ = s.position;
+        v_ = s.velocity;
+      }
       if (t >= active_->duration()) {
         v_.setZero();
         active_.reset();
@@ -92,6 +96,8 @@ class FakeArmDriver : public ArmDriver {
   std::function<bool(const core::JointVector6&)> seals;
   /// Called after every wait with the new time (e.g. to request an abort mid-command).
   std::function<void(double)> on_wait;
+  /// True where an obstacle the planner does not know stops the arm (nullptr: nothing does).
+  std::function<bool(const core::JointVector6&)> blocks;
 
  private:
   double now_ = 0.0;

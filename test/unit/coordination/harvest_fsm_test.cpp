@@ -265,6 +265,9 @@ TEST(ArmStateFailure, TellsTheArmsOwnStateFromTheTargets) {
   EXPECT_FALSE(isArmStateFailure("waypoint 2/2 (0.1, 0.2, 0.3): no IK solution"));
   EXPECT_FALSE(isArmStateFailure("approach: no apple detected within 0.05 m"));
   EXPECT_FALSE(isArmStateFailure("grasp: the cup did not seal within 2 s"));
+  // Stopped far short of a free-planned goal: a branch the arm did not know of, the target's
+  // surroundings; retrying from the same place meets it again.
+  EXPECT_FALSE(isArmStateFailure("pre-grasp (0.04, 0.2, 0.96): blocked: the arm stopped 0.46 rad short of the goal after 6.3 s"));
   EXPECT_FALSE(isArmStateFailure(""));
 }
 
