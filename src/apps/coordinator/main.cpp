@@ -56,6 +56,7 @@ struct Options {
   double tick_hz = 10.0;
   double settle_s = 0.3;
   std::string report_graph;
+  bool sim_time = false;
   int max_rescan_rounds = c::CoordinatorConfig{}.max_rescan_rounds;
   int max_arm_state_retries = c::CoordinatorConfig{}.max_arm_state_retries;
 };
@@ -224,10 +225,13 @@ int run(const Options& options) {
   coordinator_config.max_arm_state_retries = options.max_arm_state_retries;
   CoordinatorNode node(journal, coordinator_config, node_config, outputs);
 
-  // Sim time when the simulator's clock is on the bus, else the steady clock (monotonic across
-  // a coordinator restart on one machine, so journal times never run backwards).
+  // One time base for the whole run. With --sim-time, the simulator's clock, and nothing starts
+  // before it ticks: a restarted coordinator that started on the steady clock (thousands of
+  // seconds since boot) and then switched to sim time gave its commands deadlines sim time
+  // never reached, so a stuck command never timed out. Without it, the steady clock (monotonic
+  // across a restart on one machine, so journal times never run backwards).
   std::optional<double> sim_now;
-  auto now = [&] { return sim_now ? *sim_now : wallNow(); };
+  auto now = [&] { return options.sim_time ? sim_now.value_or(0.0) : wallNow(); };
 
   t::Publisher<m::Heartbeat> heartbeat(participant, t::topics::heartbeat("coordinator"),
                                        qosOf(t::topics::heartbeat("coordinator")));
@@ -263,6 +267,7 @@ int run(const Options& options) {
                                         queue, [&](m::EmergencyStop&& e) { node.onEmergencyStop(e, now()); });
   t::Subscriber<m::SimClock> clock(participant, t::topics::simClock(), qosOf(t::topics::simClock()), queue,
                                    [&](m::SimClock&& message) {
+                                     if (!options.sim_time) return;
                                      if (!sim_now) log("using sim time from " + t::topics::simClock());
                                      sim_now = fromStamp(message.stamp());
                                    });
@@ -305,7 +310,8 @@ int run(const Options& options) {
       // Whether an apple is in the Grasp arm's cup decides its first command: wait for its
       // ArmStatus (>= 2 Hz) a little, then assume an empty cup.
       const bool cup_known = node.statusSeen(c::ArmRole::kGrasp) || (arms_ready_wall && wall - *arms_ready_wall >= kStatusWaitS);
-      if (grasp_ready && search_ready && observers_ready && cup_known) {
+      const bool clock_ready = !options.sim_time || sim_now.has_value();
+      if (grasp_ready && search_ready && observers_ready && cup_known && clock_ready) {
         log("both arms are up; starting" +
             std::string(recovery.records_replayed > 0 ? " (resuming from the journal)" : ""));
         node.start(setup.start, now(), wall);
@@ -313,7 +319,8 @@ int run(const Options& options) {
         log(std::string("waiting for") + (grasp_ready ? "" : " grasp_arm (heartbeat on " +
                                                                  t::topics::heartbeat("grasp_arm") + ", command reader)") +
             (search_ready ? "" : " search_arm (heartbeat on " + t::topics::heartbeat("search_arm") +
-                                     ", command and path-request readers)"));
+                                     ", command and path-request readers)") +
+            (clock_ready ? "" : " the simulator's clock (" + t::topics::simClock() + ", --sim-time)"));
         next_wait_log = wall + 5.0;
       }
       continue;
@@ -358,6 +365,9 @@ int main(int argc, char** argv) {
   app.add_option("--domain", options.domain, "DDS domain id")->capture_default_str()->check(CLI::Range(0, 232));
   app.add_option("--profile,--dds-profile", options.profile,
                  "Fast DDS profile XML (default: $COHARVEST_DDS_PROFILE, else the localhost profile)");
+  app.add_flag("--sim-time", options.sim_time,
+               "take time from the simulator's " + coharvest::transport::topics::simClock() +
+                   " and start only once it ticks (the launcher sets it); otherwise the steady clock");
   app.add_option("--heartbeat-timeout-s", options.heartbeat_timeout_s,
                  "an arm silent this long (wall s) is offline")
       ->capture_default_str();

@@ -72,8 +72,8 @@ std::vector<ChildSpec> planChildren(const LaunchOptions& options, int domain) {
 
   ChildSpec coordinator{"coordinator",
                         {binary(options, "coharvest_coordinator").string(), "--journal",
-                         journalPath(options).string(), "--scene", scene, "--domain", d, "--report-graph",
-                         options.report_dir.string()},
+                         journalPath(options).string(), "--scene", scene, "--domain", d, "--sim-time",
+                         "--report-graph", options.report_dir.string()},
                         logs / "coordinator.log"};
   coordinator.ends_run = true;
   children.push_back(coordinator);

@@ -14,14 +14,15 @@ set(_hil_scenarios
   "paper_two_apples|paper_two_apples|600|1800"
   "bad_scene|bad_scene|60|300"
   "missing_model|missing_model|60|400"
-  "kill_grasp_arm|kill_grasp_arm|900|2400")
-# run_scenario.py also has kill_coordinator: it passed 4 runs of 5; in the fifth the restarted
-# coordinator's recovery move to the Grasp arm's last green node found no IK solution there (the
-# arm chooses the orientation from the command's target, and a recovery move has none), and the
-# FSM e-stops the arm by design. Registered again once the arm handles target-less moves.
-# It also has camera_faults (30 % frames dropped, every apple's depth holed) and
+  "kill_grasp_arm|kill_grasp_arm|900|2400"
+  "kill_coordinator|kill_coordinator|900|2400")
+# kill_coordinator stalled in about one run of five until the coordinator kept one time base: a
+# restarted coordinator that started before the sim clock reached it stamped its first commands
+# with the steady clock (thousands of seconds) and their deadlines were never reached in sim time.
+# It now waits for the clock (--sim-time, set by the launcher).
+# run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
 # orchard_row_seed11/12; not registered yet: with pinhole-only localization (~4 cm error) apple B
-# is not picked, and the orchard picks 2 of ~27 reachable (ARCHITECTURE.md, status).
+# is not picked, and the orchard picks a few of its ~20 reachable apples (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)

@@ -86,6 +86,8 @@ TEST_F(LaunchPlanTest, EveryChildGetsTheSceneAndTheDomain) {
   const ChildSpec& coordinator = find(children, "coordinator");
   EXPECT_EQ(after(coordinator, "--journal"), (options_.report_dir / "coordinator.journal").string());
   EXPECT_EQ(after(coordinator, "--report-graph"), options_.report_dir.string());
+  // Deadlines in sim time from the first command on, also after a restart (see coordinator main.cpp).
+  EXPECT_NE(std::find(coordinator.argv.begin(), coordinator.argv.end(), "--sim-time"), coordinator.argv.end());
 }
 
 TEST_F(LaunchPlanTest, RecorderStartsFirstAndSeedIsOptional) {
