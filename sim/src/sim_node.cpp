@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <deque>
 #include <iomanip>
+#include <iostream>
 #include <mutex>
 #include <optional>
 #include <ostream>
@@ -96,6 +97,71 @@ std::string fixed(double value, int digits) {
   out << std::fixed << std::setprecision(digits) << value;
   return out.str();
 }
+
+/// Issue 8's denominator on stderr, with why each apple left out is left out: "no IK" covers the
+/// grasp and the pre-grasp pose, "enclosed by wood" the trunk and branches.
+void logReachability(const GroundTruth& truth, std::ostream& out) {
+  int reachable = 0;
+  int no_ik = 0;
+  int wood = 0;
+  int behind_apples = 0;
+  for (const AppleTruth& apple : truth.apples) {
+    switch (apple.grasp_reach.blocked_by) {
+      case ReachBlock::kNone:
+        reachable += apple.reachable_by_grasp_arm ? 1 : 0;
+        break;
+      case ReachBlock::kNoIk:
+      case ReachBlock::kNoPreGraspIk:
+        ++no_ik;
+        break;
+      case ReachBlock::kTrunk:
+      case ReachBlock::kBranch:
+        ++wood;
+        break;
+      case ReachBlock::kApple:
+        ++behind_apples;
+        break;
+    }
+  }
+  std::ostringstream text;
+  text << "coharvest_sim: ground truth: " << truth.apples.size() << " apples, " << reachable
+       << " reachable by the Grasp arm (" << no_ik << " no IK, " << wood << " enclosed by wood, " << behind_apples
+       << " behind other apples)\n";
+  for (const AppleTruth& apple : truth.apples) {
+    if (!apple.reachable_by_grasp_arm) {
+      text << "coharvest_sim: ground truth: apple " << apple.id + 1 << " at (" << fixed(apple.position.x(), 2) << ", "
+           << fixed(apple.position.y(), 2) << ", " << fixed(apple.position.z(), 2)
+           << ") m not reachable: " << describeReach(apple.grasp_reach) << "\n";
+    }
+  }
+  out << text.str() << std::flush;
+}
+
+/// One line per counted collision (an episode per arm link and body, so a stuck arm logs once),
+/// and a last word when a run has had so many that more lines would only bury the rest.
+class CollisionLog {
+ public:
+  void logNew(const SimWorld& world, std::ostream& out) {
+    const std::vector<CollisionEvent> events = world.collisionsSince(seen_);
+    for (const CollisionEvent& event : events) {
+      ++seen_;
+      if (seen_ <= kMaxLines) {
+        out << "coharvest_sim: collision: t=" << fixed(event.time_s, 2) << " s " << armRoleName(event.arm)
+            << " arm link " << event.link << " vs " << event.other << "\n";
+      } else if (seen_ == kMaxLines + 1) {
+        out << "coharvest_sim: collision: " << kMaxLines
+            << " logged; further ones are only counted (rt/sim/ground_truth)\n";
+      }
+    }
+    if (!events.empty()) {
+      out << std::flush;
+    }
+  }
+
+ private:
+  static constexpr std::size_t kMaxLines = 200;
+  std::size_t seen_ = 0;
+};
 
 void checkRate(const char* option, double hz, bool may_be_zero) {
   if (!std::isfinite(hz) || hz < 0.0 || (!may_be_zero && hz == 0.0) || hz > 10000.0) {
@@ -277,6 +343,7 @@ struct SimNode::Impl {
   std::uint64_t heartbeat_sequence = 0;
   RealTimeFactorMeter rtf_meter;
   std::uint64_t joint_states_published = 0;
+  CollisionLog collision_log;
 
   Impl(const SceneDescription& scene, const core::RobotModel& model_in, core::D435CameraModel camera,
        SimNodeOptions options_in, std::ostream& log_in)
@@ -518,6 +585,7 @@ struct SimNode::Impl {
         << "\n"
         << "coharvest_sim: DDS domain " << participant->domainId() << ", profile " << participant->profileFile().string()
         << std::endl;
+    logReachability(truth, std::cerr);
   }
 
   // ---------------------------------------------------------------- the loop
@@ -673,6 +741,7 @@ struct SimNode::Impl {
         }
       }
       world.step(step);
+      collision_log.logNew(world, std::cerr);
       const double t = world.time();
       rtf_meter.sample(t, wall_now());
       publishDue(t);

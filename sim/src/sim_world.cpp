@@ -4,11 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <set>
 #include <stdexcept>
-#include <tuple>
+#include <string>
 
 #include "coharvest/sim/orchard_geometry.hpp"
 #include "coharvest/sim/random.hpp"
@@ -74,9 +75,100 @@ struct GeomTag {
   int arm = -1;   ///< kArmRoles index
   int link = -1;  ///< RobotModel link index
   int apple = -1;
+  int wood = -1;  ///< Tree::wood index
+};
+
+/// Which piece of wood is which, for the ground truth's words: the generator grows the trunk and
+/// every branch as a chain of capsules, each starting where the one before it ends, the trunk
+/// first. Chains are numbered "branch 1", "branch 2"... in the order they were grown (the twigs
+/// of explicit apples included).
+struct WoodNames {
+  std::vector<int> branch;  ///< per wood index: 0 for the trunk, else the branch number
+  [[nodiscard]] std::string name(std::size_t wood) const {
+    return branch[wood] == 0 ? std::string("trunk") : "branch " + std::to_string(branch[wood]);
+  }
+};
+
+WoodNames nameWood(const Tree& tree, bool generated) {
+  WoodNames names;
+  names.branch.resize(tree.wood.size());
+  int chain = generated ? -1 : 0;  // a generated tree's first chain is its trunk (number 0)
+  for (std::size_t i = 0; i < tree.wood.size(); ++i) {
+    if (i == 0 || tree.wood[i].a != tree.wood[i - 1].b) {
+      ++chain;
+    }
+    names.branch[i] = chain;
+  }
+  return names;
+}
+
+/// A solid cylinder: the cup's swept approach corridor.
+struct Corridor {
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();  ///< on the apple's skin
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  ///< unit, outward
+  double length = 0.0;
+  double radius = 0.0;
+
+  [[nodiscard]] double distance(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d d = p - start;
+    const double h = d.dot(axis);
+    const double radial = std::max(0.0, (d - h * axis).norm() - radius);
+    const double along = h < 0.0 ? -h : std::max(0.0, h - length);
+    return std::hypot(radial, along);
+  }
+
+  /// Distance to the segment ab. The distance to a convex solid is a convex function of the
+  /// point, so along a segment it has one minimum: a ternary search finds it exactly.
+  [[nodiscard]] double distance(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
+    double lo = 0.0;
+    double hi = 1.0;
+    for (int i = 0; i < 80 && hi - lo > 1e-9; ++i) {
+      const double m1 = lo + (hi - lo) / 3.0;
+      const double m2 = hi - (hi - lo) / 3.0;
+      if (distance(a + m1 * (b - a)) <= distance(a + m2 * (b - a))) {
+        hi = m2;
+      } else {
+        lo = m1;
+      }
+    }
+    return std::min({distance(a), distance(b), distance(a + 0.5 * (lo + hi) * (b - a))});
+  }
 };
 
 }  // namespace
+
+CollisionEpisodes::CollisionEpisodes(double quiet_gap_s) : quiet_gap_s_(quiet_gap_s) {
+  if (!(quiet_gap_s > 0.0) || !std::isfinite(quiet_gap_s)) {
+    throw std::invalid_argument("SimWorldConfig.collision_quiet_gap_s is " + std::to_string(quiet_gap_s) +
+                                "; it must be > 0 s (0.25 s: contacts closer than that are one collision)");
+  }
+}
+
+bool CollisionEpisodes::touch(const ContactPair& pair, double time_s) {
+  const auto [it, first] = last_touch_s_.try_emplace(pair, time_s);
+  const bool begins = first || time_s - it->second > quiet_gap_s_;
+  it->second = time_s;
+  episodes_ += begins ? 1 : 0;
+  return begins;
+}
+
+std::string describeReach(const GraspReach& reach) {
+  switch (reach.blocked_by) {
+    case ReachBlock::kNone:
+      return reach.reachable ? "reachable" : "not reachable";
+    case ReachBlock::kNoIk:
+      return "no IK at the grasp pose";
+    case ReachBlock::kNoPreGraspIk:
+      return "no IK at the pre-grasp pose";
+    case ReachBlock::kTrunk:
+      return "enclosed by trunk";
+    case ReachBlock::kBranch:
+      return "enclosed by branch " + std::to_string(reach.blocker);
+    case ReachBlock::kApple:
+      return "behind apple " + std::to_string(reach.blocker + 1);
+  }
+  return "not reachable";
+}
 
 std::string_view appleStateName(AppleState state) {
   switch (state) {
@@ -111,7 +203,7 @@ struct SimWorld::Impl {
     dJointFeedback stem_feedback{};
     int stem_overload = 0;
     AppleState state = AppleState::kHanging;
-    bool reachable = false;
+    GraspReach reach;
     Eigen::Vector3d external_force = Eigen::Vector3d::Zero();
     int held_by = -1;
     bool in_bin = false;
@@ -138,13 +230,18 @@ struct SimWorld::Impl {
   double carry_s = 0.0;
   std::uint64_t frame_counter = 0;
   std::uint64_t apple_changes = 0;
-  std::set<std::tuple<int, int, std::string>> touching;       ///< (arm, link, other) this step
-  std::set<std::tuple<int, int, std::string>> touching_before;
+  WoodNames wood_names;
+  std::set<ContactPair> touching;  ///< this step
+  CollisionEpisodes episodes;
   GroundTruth truth;
 
   Impl(const SceneDescription& scene_in, const core::RobotModel& model_in, const SimWorldConfig& config_in,
        core::D435CameraModel camera)
-      : scene(scene_in), model(model_in), config(config_in), renderer(std::move(camera)) {
+      : scene(scene_in),
+        model(model_in),
+        config(config_in),
+        renderer(std::move(camera)),
+        episodes(config_in.collision_quiet_gap_s) {
     if (!(config.physics_rate_hz >= 500.0) || config.physics_rate_hz > 100000.0) {
       throw std::invalid_argument("SimWorldConfig.physics_rate_hz is " + std::to_string(config.physics_rate_hz) +
                                   "; it must lie in [500, 100000] Hz");
@@ -165,10 +262,14 @@ struct SimWorld::Impl {
     contacts = dJointGroupCreate(0);
     addGeomTag(dCreatePlane(space, 0.0, 0.0, 1.0, 0.0), GeomTag{GeomTag::Kind::kGround});
 
+    if (!(config.pre_grasp_distance_m >= 0.0) || !(config.approach_corridor_length_m >= 0.0)) {
+      throw std::invalid_argument("SimWorldConfig.pre_grasp_distance_m and approach_corridor_length_m must be >= 0 m");
+    }
     tree = buildTree(scene);
+    wood_names = nameWood(tree, scene.generate_tree);
     static_scene = makeStaticScene(scene, tree);
     for (std::size_t i = 0; i < tree.wood.size(); ++i) {
-      addWood(tree.wood[i]);
+      addWood(tree.wood[i], static_cast<int>(i));
     }
     addBin(scene.bin);
     for (int a = 0; a < 2; ++a) {
@@ -202,7 +303,7 @@ struct SimWorld::Impl {
     dGeomSetData(geom, tags.back().get());
   }
 
-  void addWood(const BranchSegment& wood) {
+  void addWood(const BranchSegment& wood, int index) {
     const Eigen::Vector3d axis = wood.b - wood.a;
     const double length = axis.norm();
     if (length < 1e-6) {
@@ -216,7 +317,7 @@ struct SimWorld::Impl {
     dMatrix3 m;
     toOde(r, m);
     dGeomSetRotation(geom, m);
-    addGeomTag(geom, GeomTag{GeomTag::Kind::kWood});
+    addGeomTag(geom, GeomTag{GeomTag::Kind::kWood, -1, -1, -1, index});
   }
 
   /// An open-topped box: floor and four walls, static; apples fall in, arms collide with it.
@@ -403,15 +504,38 @@ struct SimWorld::Impl {
     dJointSetFeedback(apples.back().stem, &apples.back().stem_feedback);
   }
 
+  /// The cup's radius: the URDF's gripper_link collision cylinder (models/ur5/ur5.urdf, r 0.04 m).
+  [[nodiscard]] double cupRadius() const {
+    constexpr double kDefaultCupRadius = 0.04;
+    for (const core::Link& link : model.links()) {
+      if (link.name == "gripper_link") {
+        for (const core::CollisionShape& shape : link.collisions) {
+          if (shape.type == core::CollisionShape::Type::kCylinder) {
+            return shape.size.x();
+          }
+        }
+      }
+    }
+    return kDefaultCupRadius;
+  }
+
+  /// Issue 8's "reachable": inside the Grasp arm's workspace and not enclosed. An approach works
+  /// when IK exists at the grasp pose and at the pre-grasp pose behind it, and the corridor the
+  /// cup sweeps between them and beyond is free of wood (trunk, branches: rigid) and of other
+  /// apples (which the cup would knock). Leaves are not obstacles: they are drawn only, with no
+  /// ODE geom, and bend aside in a real canopy.
   void computeReachability() {
     const core::UrInverseKinematics ik(model, "base", "tcp");
     const ArmBodies& grasp = arms[0];
     const Eigen::Isometry3d base_T_world = grasp.world_T_base.inverse(Eigen::Isometry);
     const Eigen::Vector3d shoulder = grasp.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
+    const double cup_radius = cupRadius();
     for (std::size_t i = 0; i < tree.apples.size(); ++i) {
       const Apple& apple = tree.apples[i];
       const Eigen::Vector3d straight = (apple.centre - shoulder).normalized();
-      bool reachable = false;
+      GraspReach reach;
+      int wood_block = -1;   // the first approach with IK that wood blocks: its wood
+      int apple_block = -1;  // the first approach with IK that only apples block: its apple
       // The direct approach and four tilted ones (a harvester may come in obliquely).
       const std::array<Eigen::Vector3d, 5> offsets{Eigen::Vector3d::Zero(), Eigen::Vector3d(0, 0, 0.35),
                                                    Eigen::Vector3d(0, 0, -0.35), Eigen::Vector3d(0, 0.35, 0),
@@ -428,13 +552,73 @@ struct SimWorld::Impl {
         tcp.linear().col(1) = z.cross(x);
         tcp.linear().col(2) = z;
         tcp.translation() = apple.centre - apple.radius_m * z;
-        if (!ik.solveNear(base_T_world * tcp, grasp.state.position).empty()) {
-          reachable = true;
-          break;
+        if (ik.solveNear(base_T_world * tcp, grasp.state.position).empty()) {
+          continue;
+        }
+        reach.ik_reachable = true;
+        Eigen::Isometry3d pre_grasp = tcp;
+        pre_grasp.translation() -= config.pre_grasp_distance_m * z;
+        if (ik.solveNear(base_T_world * pre_grasp, grasp.state.position).empty()) {
+          continue;
+        }
+        const Corridor corridor{tcp.translation(), -z, config.approach_corridor_length_m, cup_radius};
+        const int wood = firstWoodIn(corridor);
+        if (wood >= 0) {
+          wood_block = wood_block < 0 ? wood : wood_block;
+          continue;
+        }
+        const int other = firstAppleIn(corridor, i);
+        if (other >= 0) {
+          apple_block = apple_block < 0 ? other : apple_block;
+          continue;
+        }
+        reach.reachable = true;
+        break;
+      }
+      if (!reach.reachable) {
+        if (apple_block >= 0) {
+          reach.blocked_by = ReachBlock::kApple;
+          reach.blocker = apple_block;
+        } else if (wood_block >= 0) {
+          const int branch = wood_names.branch[static_cast<std::size_t>(wood_block)];
+          reach.blocked_by = branch == 0 ? ReachBlock::kTrunk : ReachBlock::kBranch;
+          reach.blocker = branch == 0 ? -1 : branch;
+        } else {
+          // An approach that passed the pre-grasp check would have been blocked, above.
+          reach.blocked_by = reach.ik_reachable ? ReachBlock::kNoPreGraspIk : ReachBlock::kNoIk;
         }
       }
-      apples[i].reachable = reachable;
+      apples[i].reach = reach;
     }
+  }
+
+  /// The first piece of wood the corridor cuts, or -1 (the trunk is first in Tree::wood).
+  [[nodiscard]] int firstWoodIn(const Corridor& corridor) const {
+    for (std::size_t w = 0; w < tree.wood.size(); ++w) {
+      const BranchSegment& wood = tree.wood[w];
+      if (corridor.distance(wood.a, wood.b) < wood.radius_m) {
+        return static_cast<int>(w);
+      }
+    }
+    return -1;
+  }
+
+  /// The nearest other apple (along the corridor) whose sphere the corridor cuts, or -1.
+  [[nodiscard]] int firstAppleIn(const Corridor& corridor, std::size_t self) const {
+    int nearest = -1;
+    double nearest_along = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < tree.apples.size(); ++j) {
+      const Apple& other = tree.apples[j];
+      if (j == self || corridor.distance(other.centre) >= other.radius_m) {
+        continue;
+      }
+      const double along = (other.centre - corridor.start).dot(corridor.axis);
+      if (along < nearest_along) {
+        nearest_along = along;
+        nearest = static_cast<int>(j);
+      }
+    }
+    return nearest;
   }
 
   // ---------------------------------------------------------------- state from the bodies
@@ -515,13 +699,14 @@ struct SimWorld::Impl {
       dJointID c = dJointCreateContact(world, contacts, &contact[static_cast<std::size_t>(i)]);
       dJointAttach(c, b1, b2);
     }
-    // Arm against anything but an apple is a collision in the ground truth.
+    // Arm against anything but an apple is a collision in the ground truth: an apple brushed
+    // aside, or the one on the cup, is part of harvesting.
     for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
       if ((a->kind == Kind::kArmBody || a->kind == Kind::kArmStatic) && b->kind != Kind::kApple) {
         std::string other;
         switch (b->kind) {
           case Kind::kWood:
-            other = "wood";
+            other = wood_names.name(static_cast<std::size_t>(b->wood));
             break;
           case Kind::kGround:
             other = "ground";
@@ -534,7 +719,7 @@ struct SimWorld::Impl {
                     model.links()[static_cast<std::size_t>(b->link)].name;
             break;
         }
-        touching.insert({a->arm, a->link, other});
+        touching.insert(ContactPair{a->arm, a->link, std::move(other)});
       }
     }
   }
@@ -598,15 +783,13 @@ struct SimWorld::Impl {
         }
       }
     }
-    for (const auto& key : touching) {
-      if (touching_before.count(key) == 0) {
-        const auto& [a, link, other] = key;
-        truth.collisions.push_back({time, kArmRoles[static_cast<std::size_t>(a)],
-                                    model.links()[static_cast<std::size_t>(link)].name, other});
-        ++truth.collision_count[static_cast<std::size_t>(a)];
+    for (const ContactPair& pair : touching) {
+      if (episodes.touch(pair, time)) {
+        truth.collisions.push_back({time, kArmRoles[static_cast<std::size_t>(pair.arm)],
+                                    model.links()[static_cast<std::size_t>(pair.link)].name, pair.other});
+        ++truth.collision_count[static_cast<std::size_t>(pair.arm)];
       }
     }
-    touching_before = touching;
   }
 
   void releaseArm(int a) {
@@ -683,7 +866,8 @@ struct SimWorld::Impl {
       t.position = vec(dBodyGetPosition(apples[i].body));
       t.diameter_m = 2.0 * tree.apples[i].radius_m;
       t.state = apples[i].state;
-      t.reachable_by_grasp_arm = apples[i].reachable;
+      t.reachable_by_grasp_arm = apples[i].reach.reachable;
+      t.grasp_reach = apples[i].reach;
       t.in_bin = apples[i].in_bin;
     }
     return out;
@@ -781,6 +965,14 @@ RgbdImage SimWorld::renderCapture(const FrameCapture& capture, RgbdRenderer& ren
 }
 
 GroundTruth SimWorld::groundTruth() const { return impl_->snapshot(); }
+
+std::vector<CollisionEvent> SimWorld::collisionsSince(std::size_t first) const {
+  const std::vector<CollisionEvent>& all = impl_->truth.collisions;
+  if (first >= all.size()) {
+    return {};
+  }
+  return {all.begin() + static_cast<std::ptrdiff_t>(first), all.end()};
+}
 std::uint64_t SimWorld::appleChangeCount() const { return impl_->apple_changes; }
 
 const Tree& SimWorld::tree() const { return impl_->tree; }

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <set>
 #include <sstream>
 
 #include "coharvest/core/resource_paths.hpp"
@@ -234,7 +235,100 @@ TEST(SimWorld, ReachabilityFollowsTheGraspArmsWorkspace) {
   SimWorld world(sceneWith({near, far}), ur5(), SimWorldConfig{}, camera160());
   const GroundTruth truth = world.groundTruth();
   EXPECT_TRUE(truth.apples[0].reachable_by_grasp_arm);
+  EXPECT_EQ(truth.apples[0].grasp_reach.blocked_by, ReachBlock::kNone);
   EXPECT_FALSE(truth.apples[1].reachable_by_grasp_arm);
+  EXPECT_FALSE(truth.apples[1].grasp_reach.ik_reachable);
+  EXPECT_EQ(truth.apples[1].grasp_reach.blocked_by, ReachBlock::kNoIk);
+  EXPECT_EQ(describeReach(truth.apples[1].grasp_reach), "no IK at the grasp pose");
+}
+
+// The trunk at (-0.15, -0.36): on the line from the Grasp arm's shoulder (-0.60, -0.36, 1.09) to
+// an apple 0.12 m beyond it, and 0.30 m to the side of the same apple moved along the row.
+constexpr double kTrunkX = -0.15;
+constexpr double kTrunkY = -0.36;
+
+TEST(SimWorld, AnAppleBehindTheTrunkIsNotReachableTheSameAppleBesideItIs) {
+  const Eigen::Vector3d behind(kTrunkX + 0.12, kTrunkY, 1.3);
+  SimWorld hidden(sceneWith({behind}, Eigen::Vector3d(kTrunkX, kTrunkY, 0.0)), ur5(), SimWorldConfig{}, camera160());
+  const AppleTruth hidden_apple = hidden.groundTruth().apples.at(0);
+  // The arm reaches it: only the trunk in the cup's way makes it unreachable.
+  EXPECT_TRUE(hidden_apple.grasp_reach.ik_reachable);
+  EXPECT_FALSE(hidden_apple.reachable_by_grasp_arm);
+  EXPECT_EQ(hidden_apple.grasp_reach.blocked_by, ReachBlock::kTrunk);
+  EXPECT_EQ(describeReach(hidden_apple.grasp_reach), "enclosed by trunk");
+
+  const Eigen::Vector3d beside(kTrunkX + 0.12, kTrunkY + 0.30, 1.3);
+  SimWorld open(sceneWith({beside}, Eigen::Vector3d(kTrunkX, kTrunkY, 0.0)), ur5(), SimWorldConfig{}, camera160());
+  const AppleTruth open_apple = open.groundTruth().apples.at(0);
+  EXPECT_TRUE(open_apple.reachable_by_grasp_arm);
+  EXPECT_EQ(open_apple.grasp_reach.blocked_by, ReachBlock::kNone);
+
+  // Without the trunk the hidden spot is reachable too.
+  SimWorld bare(sceneWith({behind}), ur5(), SimWorldConfig{}, camera160());
+  EXPECT_TRUE(bare.groundTruth().apples.at(0).reachable_by_grasp_arm);
+}
+
+TEST(SimWorld, AnAppleBehindAnotherIsNotReachableUntilThatOneIsGone) {
+  const Eigen::Vector3d shoulder(-0.60, -0.36, 1.089159);
+  const Eigen::Vector3d back(-0.03, -0.36, 1.3);
+  // 0.09 m nearer the arm on the line of approach: 8 cm apples 1 cm apart.
+  const Eigen::Vector3d front = back + 0.09 * (shoulder - back).normalized();
+  SimWorld both(sceneWith({back, front}), ur5(), SimWorldConfig{}, camera160());
+  const GroundTruth truth = both.groundTruth();
+  EXPECT_TRUE(truth.apples[1].reachable_by_grasp_arm);
+  EXPECT_FALSE(truth.apples[0].reachable_by_grasp_arm);
+  EXPECT_EQ(truth.apples[0].grasp_reach.blocked_by, ReachBlock::kApple);
+  EXPECT_EQ(truth.apples[0].grasp_reach.blocker, 1);
+  EXPECT_EQ(describeReach(truth.apples[0].grasp_reach), "behind apple 2");
+  SimWorld alone(sceneWith({back}), ur5(), SimWorldConfig{}, camera160());
+  EXPECT_TRUE(alone.groundTruth().apples[0].reachable_by_grasp_arm);
+}
+
+TEST(SimWorld, AnAppleWhosePreGraspPoseIsOutOfReachIsNotReachable) {
+  const Eigen::Vector3d near(-0.2, -0.3, 1.5);  // 0.57 m from the shoulder
+  // Backed off 1.6 m along the approach the pre-grasp pose lies ~1 m behind the shoulder, past
+  // the UR5's 0.85 m reach; the grasp pose itself is as reachable as before.
+  SimWorldConfig far_back;
+  far_back.pre_grasp_distance_m = 1.6;
+  SimWorld backed_off(sceneWith({near}), ur5(), far_back, camera160());
+  const GraspReach reach = backed_off.groundTruth().apples.at(0).grasp_reach;
+  EXPECT_TRUE(reach.ik_reachable);
+  EXPECT_FALSE(reach.reachable);
+  EXPECT_EQ(reach.blocked_by, ReachBlock::kNoPreGraspIk) << describeReach(reach);
+  SimWorld standard(sceneWith({near}), ur5(), SimWorldConfig{}, camera160());
+  EXPECT_TRUE(standard.groundTruth().apples.at(0).reachable_by_grasp_arm);
+}
+
+TEST(CollisionEpisodes, ConstantContactFor2SecondsCountsOnce) {
+  CollisionEpisodes episodes(0.25);
+  const ContactPair pair{0, 7, "branch 3"};
+  int begun = 0;
+  for (int step = 0; step <= 2000; ++step) {  // 1 kHz
+    begun += episodes.touch(pair, step * 0.001) ? 1 : 0;
+  }
+  EXPECT_EQ(begun, 1);
+  EXPECT_EQ(episodes.episodes(), 1);
+}
+
+TEST(CollisionEpisodes, ContactsHalfASecondApartCountTwiceAShortBreakOnce) {
+  CollisionEpisodes episodes(0.25);
+  const ContactPair pair{1, 4, "ground"};
+  EXPECT_TRUE(episodes.touch(pair, 1.0));
+  EXPECT_FALSE(episodes.touch(pair, 1.1));   // 0.1 s apart: the same scrape
+  EXPECT_FALSE(episodes.touch(pair, 1.35));  // 0.25 s apart: still within the quiet gap
+  EXPECT_TRUE(episodes.touch(pair, 1.85));   // 0.5 s apart: a second collision
+  EXPECT_EQ(episodes.episodes(), 2);
+}
+
+TEST(CollisionEpisodes, PairsAreCountedApartAndTheGapMustBePositive) {
+  CollisionEpisodes episodes;
+  EXPECT_TRUE(episodes.touch({0, 7, "trunk"}, 0.0));
+  EXPECT_TRUE(episodes.touch({0, 8, "trunk"}, 0.0));     // another link
+  EXPECT_TRUE(episodes.touch({1, 7, "trunk"}, 0.0));     // the other arm
+  EXPECT_TRUE(episodes.touch({0, 7, "branch 1"}, 0.0));  // another body
+  EXPECT_FALSE(episodes.touch({0, 7, "trunk"}, 0.01));
+  EXPECT_EQ(episodes.episodes(), 4);
+  EXPECT_THROW(CollisionEpisodes(0.0), std::invalid_argument);
 }
 
 TEST(SimWorld, ArmAgainstWoodIsACollision) {
@@ -246,9 +340,19 @@ TEST(SimWorld, ArmAgainstWoodIsACollision) {
   const GroundTruth truth = world.groundTruth();
   EXPECT_GE(truth.collision_count[0], 1);
   ASSERT_FALSE(truth.collisions.empty());
-  EXPECT_EQ(truth.collisions.front().other, "wood");
+  EXPECT_EQ(truth.collisions.front().other, "trunk");
   EXPECT_EQ(truth.collisions.front().arm, ArmRole::kGrasp);
   EXPECT_EQ(truth.collision_count[1], 0);
+  EXPECT_EQ(world.collisionsSince(0).size(), truth.collisions.size());
+  EXPECT_TRUE(world.collisionsSince(truth.collisions.size()).empty());
+  // Held against the trunk for 2 s, each link in contact is one collision, not one per contact.
+  world.step(2.0);
+  const GroundTruth later = world.groundTruth();
+  std::set<std::pair<std::string, std::string>> pairs;
+  for (const CollisionEvent& event : later.collisions) {
+    EXPECT_TRUE(pairs.insert({event.link, event.other}).second) << event.link << " vs " << event.other << " twice";
+  }
+  EXPECT_EQ(later.collision_count[0], static_cast<int>(later.collisions.size()));
 }
 
 TEST(SimWorld, FramesCarryTheJointStateAtCapture) {

@@ -13,6 +13,7 @@
 #include "coharvest/core/ur_inverse_kinematics.hpp"
 #include "coharvest/sim/rgbd_renderer.hpp"
 #include "coharvest/sim/scene.hpp"
+#include "coharvest/sim/sim_world_collisions.hpp"
 #include "coharvest/sim/tree_generator.hpp"
 
 namespace coharvest::sim {
@@ -33,8 +34,39 @@ struct SimWorldConfig {
   double apple_density_kg_m3 = 820.0;
   /// Contacts between arm links and wood are softened like flexible branches (ODE CFM).
   double branch_contact_cfm = 1e-4;
+  /// Reachability: the cup must also reach the pre-grasp pose this far back along the approach ...
+  double pre_grasp_distance_m = 0.10;
+  /// ... and the corridor it comes in along (a cylinder of the cup's radius, from the apple's
+  /// skin outward this far) must be free of wood and of other apples.
+  double approach_corridor_length_m = 0.30;
+  /// An arm-link/body pair's contacts closer together than this in sim time are one collision.
+  double collision_quiet_gap_s = 0.25;
   std::uint64_t render_seed = 1;  ///< noise of the rendered frames
 };
+
+/// What keeps the Grasp arm from an apple (issue 8: reachable = in its workspace and not enclosed).
+enum class ReachBlock {
+  kNone,          ///< reachable
+  kNoIk,          ///< no approach has an IK solution at the grasp pose within the joint limits
+  kNoPreGraspIk,  ///< grasp poses have IK, their pre-grasp poses (further back) do not
+  kTrunk,         ///< every approach with IK runs into wood; the first of them into the trunk
+  kBranch,        ///< ... into a branch
+  kApple,         ///< an approach with IK is blocked by other apples only (picking them frees it)
+};
+
+struct GraspReach {
+  bool reachable = false;
+  /// A grasp pose has IK within the limits: reachability as it was defined before the
+  /// pre-grasp and corridor checks (kept to compare the two).
+  bool ik_reachable = false;
+  ReachBlock blocked_by = ReachBlock::kNone;
+  /// kBranch: the branch number (as collisions name it, "branch N"); kApple: the apple's id
+  /// (0-based, Tree::apples), -1 otherwise.
+  int blocker = -1;
+};
+/// "reachable", "no IK at the grasp pose", "enclosed by branch 7", "behind apple 12" (apple
+/// numbers as the sim's messages and logs count them, from 1).
+[[nodiscard]] std::string describeReach(const GraspReach& reach);
 
 /// Per-apple state, as the ground truth reports it.
 enum class AppleState {
@@ -50,9 +82,11 @@ struct AppleTruth {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   double diameter_m = 0.0;
   AppleState state = AppleState::kHanging;
-  /// A vacuum-cup approach from the Grasp arm's side has an IK solution inside the joint
-  /// limits (computed for the apple's hanging position).
+  /// A vacuum-cup approach from the Grasp arm's side has IK inside the joint limits at the
+  /// grasp and the pre-grasp pose and a corridor free of wood and other apples (computed once,
+  /// for the hanging positions): grasp_reach.reachable.
   bool reachable_by_grasp_arm = false;
+  GraspReach grasp_reach;
   /// Off its stem, free, and inside the scene's bin (released above it and landed in it).
   bool in_bin = false;
 };
@@ -62,14 +96,16 @@ struct CollisionEvent {
   double time_s = 0.0;
   ArmRole arm = ArmRole::kGrasp;
   std::string link;
-  std::string other;  ///< "wood", "ground", "bin", "<arm> arm <link>"; touching an apple is not a collision
+  /// "trunk", "branch N", "ground", "bin", "<arm> arm <link>"; touching an apple is not a collision
+  std::string other;
 };
 
 struct GroundTruth {
   double time_s = 0.0;
   std::vector<AppleTruth> apples;
-  std::array<int, 2> collision_count{0, 0};  ///< per arm (kArmRoles order): contact events begun
-  std::vector<CollisionEvent> collisions;    ///< every event, oldest first
+  /// Per arm (kArmRoles order): contact episodes begun (CollisionEpisodes), not contacts.
+  std::array<int, 2> collision_count{0, 0};
+  std::vector<CollisionEvent> collisions;  ///< every counted episode, oldest first
 };
 
 struct JointState {
@@ -154,6 +190,9 @@ class SimWorld {
   /// drawn at once, one renderer per thread; reads only the world's static scene.
   [[nodiscard]] RgbdImage renderCapture(const FrameCapture& capture, RgbdRenderer& renderer) const;
   [[nodiscard]] GroundTruth groundTruth() const;
+  /// The counted collisions from index `first` on (GroundTruth::collisions without copying the
+  /// apples): a process wrapper logs each once.
+  [[nodiscard]] std::vector<CollisionEvent> collisionsSince(std::size_t first) const;
   /// +1 whenever an apple changes state or lands in (or leaves) the bin: a cheap way for a
   /// process wrapper to publish the ground truth on every change.
   [[nodiscard]] std::uint64_t appleChangeCount() const;
