@@ -53,6 +53,7 @@ grasp:
   servo_iterations: 1            # the depth fix moves < 1 cm between looks; more looks cost ~0.5 s each
   servo_converged_m: 0.005
   grip_timeout_s: 2.0
+  seal_search_m: 0.03             # no seal at the contact pose: creep up to 3 cm along the approach (pinhole range errors)
 
 heartbeat_hz: 4
 status_hz: 2

@@ -73,6 +73,35 @@ cv::Mat fillDepthHoles(const cv::Mat& depth_mm, int radius_px) {
   return filled;
 }
 
+/// Depth holes on the lone blue apple's own disc (a dark or glossy skin the camera cannot
+/// range, or the sim's depth-hole fault) read as the apple's front surface at its estimated
+/// place: the detection says the apple is there, and unknown pixels are never free to
+/// In-Image RRT-Connect, so a hole there would hide every start in front of the apple.
+/// Returns the number of pixels filled.
+int fillTargetAppleHoles(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                         double radius_m) {
+  if (!(apple_camera.z() > radius_m) || !(radius_m > 0.0)) return 0;
+  const double u0 = intrinsics.cx + intrinsics.fx * apple_camera.x() / apple_camera.z();
+  const double v0 = intrinsics.cy + intrinsics.fy * apple_camera.y() / apple_camera.z();
+  const double r_px = intrinsics.fx * radius_m / apple_camera.z();
+  const auto surface_mm = static_cast<std::uint16_t>(std::lround(1000.0 * (apple_camera.norm() - radius_m)));
+  int filled = 0;
+  const int v_lo = std::max(0, static_cast<int>(std::floor(v0 - r_px)));
+  const int v_hi = std::min(depth_mm.rows - 1, static_cast<int>(std::ceil(v0 + r_px)));
+  const int u_lo = std::max(0, static_cast<int>(std::floor(u0 - r_px)));
+  const int u_hi = std::min(depth_mm.cols - 1, static_cast<int>(std::ceil(u0 + r_px)));
+  for (int v = v_lo; v <= v_hi; ++v) {
+    auto* row = depth_mm.ptr<std::uint16_t>(v);
+    for (int u = u_lo; u <= u_hi; ++u) {
+      if (row[u] == 0 && std::hypot(u - u0, v - v0) <= r_px) {
+        row[u] = surface_mm;
+        ++filled;
+      }
+    }
+  }
+  return filled;
+}
+
 }  // namespace
 
 const char* toString(SkillKind kind) {
@@ -623,20 +652,38 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     if (task.target_diameter_m <= 0.0) radius = 0.5 * again->diameter_m;
     if (moved < config_.grasp.servo_converged_m) break;
   }
-  const Eigen::Isometry3d contact =
+  Eigen::Isometry3d contact =
       lookAtPose(centre - axis * (radius + config_.grasp.contact_offset_m), centre, reference);
   const Motion touch = moveToPose(contact, "contact " + fmt(contact.translation()));
   if (touch.aborted) return aborted(touch.reason);
   if (!touch.ok) return fail(touch.reason);
   driver_.setVacuum(true);
-  const double grip_deadline = driver_.now() + config_.grasp.grip_timeout_s;
-  bool holding = false;
-  while (!holding && driver_.now() < grip_deadline) {
-    if (abort_.load()) return aborted("approach: aborted while sealing");
-    const auto g = driver_.gripper();
-    holding = g && g->holding;
-    if (!holding) driver_.waitFor(kPollS);
+  auto sealWithin = [&](double timeout_s) -> std::optional<bool> {
+    const double deadline = driver_.now() + timeout_s;
+    while (driver_.now() < deadline) {
+      if (abort_.load()) return std::nullopt;
+      const auto g = driver_.gripper();
+      if (g && g->holding) return true;
+      driver_.waitFor(kPollS);
+    }
+    return false;
+  };
+  std::optional<bool> sealed = sealWithin(config_.grasp.grip_timeout_s);
+  // Feeling for the skin: the range of an apple placed by the pinhole model alone is centimetres
+  // off, the direction much less; a vacuum cup seals once it touches, so creep along the axis.
+  std::string crept;
+  for (double advanced = 0.01; sealed == false && advanced <= config_.grasp.seal_search_m + 1e-9; advanced += 0.01) {
+    Eigen::Isometry3d deeper = contact;
+    deeper.translation() += axis * 0.01;
+    const Motion step = moveToPose(deeper, "creep " + fmt(deeper.translation()));
+    if (step.aborted) return aborted(step.reason);
+    if (!step.ok) break;
+    contact = deeper;
+    crept = ", " + std::to_string(static_cast<int>(std::lround(advanced * 100.0))) + " cm past the located surface";
+    sealed = sealWithin(std::min(0.5, config_.grasp.grip_timeout_s));
   }
+  if (!sealed) return aborted("approach: aborted while sealing");
+  const bool holding = *sealed;
   if (!holding) {
     driver_.setVacuum(false);
     return fail("grasp: the cup did not seal within " + std::to_string(config_.grasp.grip_timeout_s) +
@@ -666,7 +713,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   o.result = SkillResult::kSucceeded;
   o.holding_apple = true;
   o.reached_location = tcpNow();
-  o.reason = "holding the apple at " + fmt(centre);
+  o.reason = "holding the apple at " + fmt(centre) + crept;
   return o;
 }
 
@@ -772,7 +819,9 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
       continue;
     }
     const CameraFrame& f = **frame;
-    const cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
+    cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
+    const Eigen::Vector3d blue_camera = poses_.worldTCamera(f.joints).inverse(Eigen::Isometry) * task.apple_position;
+    (void)fillTargetAppleHoles(filled, f.intrinsics, blue_camera, positioning.config().node_radius_m);
     planning::DepthImage depth;
     depth.width = filled.cols;
     depth.height = filled.rows;

@@ -68,6 +68,9 @@ struct GraspSettings {
   int servo_iterations = 3;         ///< re-localizations at the pre-grasp pose
   double servo_converged_m = 0.005; ///< stop servoing when the target moves less than this
   double grip_timeout_s = 2.0;      ///< vacuum on -> holding, and vacuum off -> released
+  /// No seal at the contact pose: advance along the approach in 1 cm steps up to this far
+  /// before giving up (a pinhole-localized apple is centimetres off in range; 0: off).
+  double seal_search_m = 0.0;
 };
 
 /// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).

@@ -173,6 +173,30 @@ TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
   EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
 }
 
+TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanLocated) {
+  ArmConfig config = graspConfig();
+  config.grasp.seal_search_m = 0.03;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  // The skin lies 1.5 cm deeper than the located 4 cm radius (a pinhole range error): the cup
+  // meets it only after creeping 2 cm past the contact pose.
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    return (poses.worldTTcp(q).translation() - kAppleA).norm() <= 0.04 - 0.015 + 0.002;
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{8, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("2 cm past the located surface"), std::string::npos) << outcome.reason;
+
+  // Without the search the same apple is not sealed.
+  Rig strict;
+  strict.perception.apples = {kAppleA};
+  strict.driver.seals = rig.driver.seals;
+  const SkillOutcome refused = strict.skills.run(ArmTask{9, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_EQ(refused.result, SkillResult::kFailed);
+  EXPECT_NE(refused.reason.find("did not seal"), std::string::npos) << refused.reason;
+}
+
 TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
   Rig rig;
   rig.perception.apples = {kAppleA};

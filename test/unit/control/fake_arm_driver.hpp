@@ -84,6 +84,8 @@ class FakeArmDriver : public ArmDriver {
       }
       next_frame_ = now_ + 1.0 / 30.0;
     }
+    // A cup with the vacuum on seals when it comes to touch the skin, not only where it was switched on.
+    if (vacuum_ && !holding_ && seals && seals(q_)) holding_ = true;
     if (on_wait) on_wait(now_);
   }
 
