@@ -24,6 +24,11 @@ std::filesystem::path binary(const LaunchOptions& options, const std::string& na
 }
 
 std::filesystem::path armConfig(const LaunchOptions& options, const std::string& role) {
+  // A scene whose tree wants another scan (orchard_row's wall against paper_two_apples' two
+  // apples) has its own <role>_arm_<scene file stem>.yaml beside the general one.
+  const std::filesystem::path for_scene =
+      options.config_dir / (role + "_arm_" + options.scene.stem().string() + ".yaml");
+  if (std::filesystem::exists(for_scene)) return for_scene;
   const std::filesystem::path path = options.config_dir / (role + "_arm.yaml");
   if (!std::filesystem::exists(path)) {
     throw core::InputError("coharvest_launch: the arm config '" + path.string() +

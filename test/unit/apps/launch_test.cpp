@@ -90,6 +90,14 @@ TEST_F(LaunchPlanTest, EveryChildGetsTheSceneAndTheDomain) {
   EXPECT_NE(std::find(coordinator.argv.begin(), coordinator.argv.end(), "--sim-time"), coordinator.argv.end());
 }
 
+TEST_F(LaunchPlanTest, AnArmConfigNamedForTheSceneIsPreferredOverTheGeneralOne) {
+  std::ofstream(dir_ / "config" / "grasp_arm_scene.yaml") << "";  // options_.scene is scene.yaml
+  const std::vector<ChildSpec> children = planChildren(options_, 3);
+  EXPECT_EQ(after(find(children, "grasp_arm"), "--config"), (dir_ / "config" / "grasp_arm_scene.yaml").string());
+  // The Search arm has none for this scene: the general one.
+  EXPECT_EQ(after(find(children, "search_arm"), "--config"), (dir_ / "config" / "search_arm.yaml").string());
+}
+
 TEST_F(LaunchPlanTest, RecorderStartsFirstAndSeedIsOptional) {
   options_.record = true;
   const std::vector<ChildSpec> children = planChildren(options_, 3);
