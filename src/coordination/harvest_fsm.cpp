@@ -70,6 +70,8 @@ const std::vector<Transition<GraspState>>& graspTable() {
       {G::kWaitingForWork, E::kGraphChanged, Guard::kOtherwise, G::kFinished, Action::kNone},
       {G::kFinished, E::kGraphChanged, Guard::kHasTarget, G::kTraversing, Action::kSendMoveAlongPath},
       {G::kRecovering, E::kCommandSucceeded, Guard::kAlways, G::kSelectingTarget, Action::kNone},
+      // The last green node may have no IK for the tool as it is now: the scan's joint viewpoints need none.
+      {G::kRecovering, E::kCommandFailed, Guard::kRecoveryScanLeft, G::kScanning, Action::kSendRecoveryScan},
       {G::kRecovering, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kRecovering, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       // An apple in the cup goes to the bin before anything else: never pick it twice.
@@ -257,6 +259,7 @@ void CoordinatorConfig::validate() const {
   };
   notNegative(max_rescan_rounds, "max_rescan_rounds");
   notNegative(max_arm_state_retries, "max_arm_state_retries");
+  notNegative(max_recovery_scans, "max_recovery_scans");
   for (std::size_t i = 0; i < command_timeout_s.size(); ++i) {
     if (!(command_timeout_s[i] > 0.0) || !std::isfinite(command_timeout_s[i])) {
       throw std::invalid_argument("CoordinatorConfig.command_timeout_s[" +
@@ -493,6 +496,8 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
     }
     case Guard::kGraspArmHolding:
       return arm == ArmRole::kGrasp && grasp_arm_holding_;
+    case Guard::kRecoveryScanLeft:
+      return recovery_scans_ < config_.max_recovery_scans;
     case Guard::kRescanLeft: {
       const auto rescans = rescans_.find(arm);
       const int done = rescans == rescans_.end() ? 0 : rescans->second;
@@ -554,6 +559,11 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
     case Action::kSendRescan:
       // The message has no scan-round field: the arm rescans its viewpoints as it would first.
       ++rescans_[arm];
+      act(arm, Action::kSendScan, report, now_s, out);
+      return;
+    case Action::kSendRecoveryScan:
+      ++recovery_scans_;
+      scan_attempts_ = 0;
       act(arm, Action::kSendScan, report, now_s, out);
       return;
     case Action::kRecoverAndRetry:
@@ -640,6 +650,7 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
       if (target_ != kNoNode) {
         journal_.applePicked(target_, now_s);
       }
+      recovery_scans_ = 0;
       target_ = kNoNode;
       target_path_.clear();
       return;

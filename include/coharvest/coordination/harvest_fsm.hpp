@@ -133,6 +133,10 @@ struct CoordinatorConfig {
   /// Failures from the arm's own state (CommandReport::arm_state_failure) per target that end
   /// in a recovery and a retry instead of counting against the target; past this they count.
   int max_arm_state_retries = 2;
+  /// A failed recovery (the move back to the last green node) is answered this many times in a
+  /// row with a scan, whose viewpoints are joint configurations and need no IK, before the arm is
+  /// stopped for a person; a pick resets the count. 0: stop at once.
+  int max_recovery_scans = 2;
   /// Seconds of sim/arm time a command may take before it counts as failed (and the arm is
   /// told to stop). Indexed by CommandKind.
   std::array<double, 7> command_timeout_s{120.0, 60.0, 40.0, 20.0, 40.0, 120.0, 5.0};
@@ -203,12 +207,14 @@ class HarvestCoordinator {
     kNoApplesKnown,
     kRescanLeft,
     kArmStateFailure,
+    kRecoveryScanLeft,
     kOtherwise
   };
   enum class Action : std::uint8_t {
     kNone,
     kSendScan,
     kSendRescan,
+    kSendRecoveryScan,
     kRecoverAndRetry,
     kCountArmStateFailure,
     kSendMoveAlongPath,
@@ -270,6 +276,7 @@ class HarvestCoordinator {
   /// Picks recorded when the Search arm's last scan was sent: picks uncover apples behind.
   std::size_t picked_at_search_scan_ = 0;
   std::map<planning::NodeId, int> arm_state_failures_;
+  int recovery_scans_ = 0;  ///< in a row, since the last pick
 };
 
 }  // namespace coharvest::coordination

@@ -564,6 +564,20 @@ TEST_F(HarvestFsmTest, EveryStateHasAWayOut) {
   arms_.receive(coordinator_->onEmergencyStop(now_));
   EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
   arms_.receive(coordinator_->onResume(now_));
+  // A failed recovery is answered with a scan (joint viewpoints, no IK) max_recovery_scans
+  // times in a row; after that it waits for a person.
+  for (int i = 0; i < CoordinatorConfig{}.max_recovery_scans; ++i) {
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kRecovering);
+    answer(ArmRole::kGrasp, failed("cannot reach the last node"));
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kScanning);
+    EXPECT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kScan);
+    answer(ArmRole::kGrasp, ok());
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+    // Back to a recovery without a pick in between (an arm restart).
+    arms_.receive(coordinator_->onArmOffline(ArmRole::kGrasp, now_));
+    arms_.receive(coordinator_->onArmOnline(ArmRole::kGrasp, now_));
+  }
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kRecovering);
   answer(ArmRole::kGrasp, failed("cannot reach the last node"));
   EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped) << "a failed recovery waits for a person";
 }
