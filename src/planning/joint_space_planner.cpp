@@ -356,47 +356,7 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
     }
   }
 
-  for (const ObstacleBox& box : obstacles.boxes) {
-    if (!(box.size.minCoeff() > 0.0) || !box.size.allFinite()) {
-      std::ostringstream out;
-      out << "WorldObstacles.boxes: size (" << box.size.transpose() << ") must be positive and finite (m)";
-      throw std::invalid_argument(out.str());
-    }
-    d.obstacles.push_back({std::make_shared<fcl::Boxd>(box.size), box.world_T_box, 0.5 * box.size.norm()});
-    d.obstacle_names.push_back("box " + std::to_string(d.obstacle_names.size()));
-  }
-  for (const ObstacleSphere& sphere : obstacles.spheres) {
-    if (!(sphere.radius > 0.0 && std::isfinite(sphere.radius)) || !sphere.centre.allFinite()) {
-      throw std::invalid_argument(
-          fieldError("WorldObstacles.spheres: radius", sphere.radius, "positive and finite (m), at a finite centre"));
-    }
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    pose.translation() = sphere.centre;
-    d.obstacles.push_back({std::make_shared<fcl::Sphered>(sphere.radius), pose, sphere.radius});
-    d.obstacle_names.push_back("sphere " + std::to_string(d.obstacle_names.size() - obstacles.boxes.size()));
-  }
-  if (!obstacles.occupied_points.empty()) {
-    if (!(obstacles.octree_resolution_m >= 0.001 && obstacles.octree_resolution_m <= 1.0)) {
-      throw std::invalid_argument(
-          fieldError("WorldObstacles.octree_resolution_m", obstacles.octree_resolution_m, "in [0.001, 1] m"));
-    }
-    auto tree = std::make_shared<octomap::OcTree>(obstacles.octree_resolution_m);
-    for (const Eigen::Vector3d& p : obstacles.occupied_points) {
-      if (!p.allFinite()) continue;  // a missing depth reading carries no information
-      tree->updateNode(
-          octomap::point3d(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())), true);
-    }
-    tree->updateInnerOccupancy();
-    auto octree = std::make_shared<fcl::OcTreed>(std::shared_ptr<const octomap::OcTree>(tree));
-    d.obstacles.push_back({octree, Eigen::Isometry3d::Identity(), std::numeric_limits<double>::infinity()});
-    d.obstacle_names.emplace_back("an occupied octree leaf");
-  }
-  if (obstacles.ground_plane) {
-    if (!std::isfinite(obstacles.ground_height_m)) {
-      throw std::invalid_argument(fieldError("WorldObstacles.ground_height_m", obstacles.ground_height_m, "finite"));
-    }
-    d.ground = std::make_shared<fcl::Halfspaced>(Eigen::Vector3d::UnitZ(), obstacles.ground_height_m);
-  }
+  setObstacles(obstacles);
 }
 
 ArmCollisionChecker::~ArmCollisionChecker() = default;
@@ -436,6 +396,59 @@ void ArmCollisionChecker::setOtherArm(const core::RobotModel& other_model, const
 }
 
 int ArmCollisionChecker::otherArmConfigurations() const { return static_cast<int>(impl_->other_states.size()); }
+
+void ArmCollisionChecker::setObstacles(const WorldObstacles& obstacles) {
+  // Built aside and swapped in, so that a refused obstacle leaves the checker as it was.
+  std::vector<PlacedGeometry> placed;
+  std::vector<std::string> names;
+  std::shared_ptr<fcl::Halfspaced> ground;
+  for (const ObstacleBox& box : obstacles.boxes) {
+    if (!(box.size.minCoeff() > 0.0) || !box.size.allFinite()) {
+      std::ostringstream out;
+      out << "WorldObstacles.boxes: size (" << box.size.transpose() << ") must be positive and finite (m)";
+      throw std::invalid_argument(out.str());
+    }
+    placed.push_back({std::make_shared<fcl::Boxd>(box.size), box.world_T_box, 0.5 * box.size.norm()});
+    names.push_back("box " + std::to_string(names.size()));
+  }
+  for (const ObstacleSphere& sphere : obstacles.spheres) {
+    if (!(sphere.radius > 0.0 && std::isfinite(sphere.radius)) || !sphere.centre.allFinite()) {
+      throw std::invalid_argument(
+          fieldError("WorldObstacles.spheres: radius", sphere.radius, "positive and finite (m), at a finite centre"));
+    }
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.translation() = sphere.centre;
+    placed.push_back({std::make_shared<fcl::Sphered>(sphere.radius), pose, sphere.radius});
+    names.push_back("sphere " + std::to_string(names.size() - obstacles.boxes.size()));
+  }
+  if (!obstacles.occupied_points.empty()) {
+    if (!(obstacles.octree_resolution_m >= 0.001 && obstacles.octree_resolution_m <= 1.0)) {
+      throw std::invalid_argument(
+          fieldError("WorldObstacles.octree_resolution_m", obstacles.octree_resolution_m, "in [0.001, 1] m"));
+    }
+    auto tree = std::make_shared<octomap::OcTree>(obstacles.octree_resolution_m);
+    for (const Eigen::Vector3d& p : obstacles.occupied_points) {
+      if (!p.allFinite()) continue;  // a missing depth reading carries no information
+      tree->updateNode(
+          octomap::point3d(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())), true);
+    }
+    tree->updateInnerOccupancy();
+    auto octree = std::make_shared<fcl::OcTreed>(std::shared_ptr<const octomap::OcTree>(tree));
+    placed.push_back({octree, Eigen::Isometry3d::Identity(), std::numeric_limits<double>::infinity()});
+    names.push_back(obstacles.occupied_points_name.empty() ? std::string("an occupied octree leaf")
+                                                          : obstacles.occupied_points_name);
+  }
+  if (obstacles.ground_plane) {
+    if (!std::isfinite(obstacles.ground_height_m)) {
+      throw std::invalid_argument(fieldError("WorldObstacles.ground_height_m", obstacles.ground_height_m, "finite"));
+    }
+    ground = std::make_shared<fcl::Halfspaced>(Eigen::Vector3d::UnitZ(), obstacles.ground_height_m);
+  }
+  Impl& d = *impl_;
+  d.obstacles = std::move(placed);
+  d.obstacle_names = std::move(names);
+  d.ground = std::move(ground);
+}
 
 void ArmCollisionChecker::clearOtherArm() {
   impl_->other_arm.clear();

@@ -35,6 +35,9 @@ struct WorldObstacles {
   std::vector<ObstacleSphere> spheres;
   std::vector<Eigen::Vector3d> occupied_points;  ///< world frame (m)
   double octree_resolution_m = 0.02;             ///< leaf size of the occupancy octree
+  /// What the occupied points are, as a refusal names them ("link X touches <this>"), e.g.
+  /// "the tree (wood map, 812 voxels)". Empty: "an occupied octree leaf".
+  std::string occupied_points_name;
   bool ground_plane = true;
   double ground_height_m = 0.0;  ///< the ground is z <= ground_height_m in the world frame
 };
@@ -134,6 +137,11 @@ class ArmCollisionChecker {
   void setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
                    const Eigen::VectorXd& current, const JointTrajectory& planned);
   void clearOtherArm();
+  /// Replaces every obstacle given at construction (boxes, spheres, occupied points, ground)
+  /// with `obstacles`; the other arm is kept. Builds the octree afresh (cost grows with the
+  /// points: call it when they changed, not before every query). Throws std::invalid_argument
+  /// for an invalid obstacle, leaving the previous obstacles in place.
+  void setObstacles(const WorldObstacles& obstacles);
   /// Number of the other arm's configurations checked against (0 without an other arm).
   [[nodiscard]] int otherArmConfigurations() const;
 

@@ -454,5 +454,41 @@ TEST_F(JointSpacePlannerTest, BadArgumentsThrowNamingTheValue) {
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("the move's end has 4 entries")));
 }
 
+TEST_F(JointSpacePlannerTest, ReplacedObstaclesBlockAndFreeAMove) {
+  // A wall of voxels across the space the straight left -> right move sweeps, as the arm's wood
+  // map adds it after the checker was built with the ground only.
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  WorldObstacles wall;
+  for (double dx = -0.1; dx <= 0.1; dx += 0.02) {
+    for (double dz = -0.1; dz <= 0.1; dz += 0.02) wall.occupied_points.emplace_back(blocked.x() + dx, blocked.y(), blocked.z() + dz);
+  }
+  wall.occupied_points_name = "the tree (wood map, 121 voxels)";
+  ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), {});
+  ASSERT_TRUE(checker.checkMotion(left_, right_).valid);
+
+  checker.setObstacles(wall);
+  const MotionCheck through = checker.checkMotion(left_, right_);
+  EXPECT_FALSE(through.valid);
+  EXPECT_EQ(through.first_failure, StateValidity::kObstacleCollision);
+  const CollisionDetail detail = checker.explain(front_);
+  EXPECT_EQ(detail.validity, StateValidity::kObstacleCollision);
+  EXPECT_THAT(detail.describe(), HasSubstr("touches the tree (wood map, 121 voxels)"));
+  const JointSpacePlanner planner(model_);
+  const MoveResult refused = planner.planToJoints(checker, left_, front_);
+  EXPECT_EQ(refused.status, MoveStatus::kGoalInvalid);
+  EXPECT_THAT(refused.reason, HasSubstr("the tree (wood map, 121 voxels)"));
+
+  // A bad obstacle is refused and leaves the wall in place.
+  WorldObstacles bad;
+  bad.spheres.push_back({Eigen::Vector3d::Zero(), -1.0});
+  EXPECT_THROW(checker.setObstacles(bad), std::invalid_argument);
+  EXPECT_FALSE(checker.checkMotion(left_, right_).valid);
+
+  // Without the voxels (the ground kept) the same move is free again, and the ground still counts.
+  checker.setObstacles(WorldObstacles{});
+  EXPECT_TRUE(checker.checkMotion(left_, right_).valid);
+  EXPECT_EQ(checker.check(joints(0.0, 0.5, 0.0, 0.0, 0.0, 0.0)), StateValidity::kGroundCollision);
+}
+
 }  // namespace
 }  // namespace coharvest::planning
