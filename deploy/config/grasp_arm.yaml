@@ -57,3 +57,15 @@ grasp:
 
 heartbeat_hz: 4
 status_hz: 2
+
+# The tree's wood (branches, trunk) from the arm's still frames, as obstacles of every motion:
+# pixels of bark colour with depth, outside the detected apples, fused into voxels that the
+# collision checker's octree holds. Leaves are left out (the cup pushes through them).
+wood_map:
+  enabled: true
+  voxel_m: 0.02                  # voxel and octree leaf edge
+  max_range_m: 1.2               # farther readings are out of reach (and the next row)
+  # The approached apple's stem and the branch it hangs on (~9 cm from its centre, nearer once
+  # voxelized) are no obstacles to its approach: at 0.06 m most contact poses on orchard_row
+  # seed 12 were refused ("gripper_link touches the tree"; 1 of 20 picked, 3 at 0.10).
+  target_clearance_m: 0.10

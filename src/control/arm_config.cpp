@@ -104,6 +104,81 @@ class Reader {
   std::string source_;
 };
 
+/// One axis of a `scan_views.targets` grid: a number (one value) or [from, to, count].
+std::vector<double> gridAxis(const Reader& r, const YAML::Node& node, const std::string& field) {
+  if (!node) throw r.error(field, "is missing; give a number (m) or [from, to, count]");
+  if (node.IsScalar()) {
+    double value = 0.0;
+    try {
+      value = node.as<double>();
+    } catch (const YAML::Exception&) {
+      throw r.error(field, "must be a number (m) or [from, to, count] (got '" + node.Scalar() + "')");
+    }
+    if (!std::isfinite(value)) throw r.error(field, "must be finite");
+    return {value};
+  }
+  const Eigen::Vector3d range = [&] {
+    if (!node.IsSequence() || node.size() != 3) {
+      throw r.error(field, "must be a number (m) or [from, to, count], e.g. [-0.9, 0.1, 3]");
+    }
+    return r.vector<3>(node, field);
+  }();
+  const double count = range.z();
+  if (count != std::floor(count) || count < 2 || count > 50) {
+    throw r.error(field, "count (its third entry) must be a whole number in [2, 50]; for one value give a number");
+  }
+  if (range.x() == range.y()) throw r.error(field, "from and to are equal; give a single number instead");
+  std::vector<double> values;
+  const int n = static_cast<int>(count);
+  for (int i = 0; i < n; ++i) values.push_back(range.x() + (range.y() - range.x()) * i / (n - 1));
+  return values;
+}
+
+ScanViewSettings parseScanViews(const Reader& r, const YAML::Node& node) {
+  if (!node.IsMap()) throw r.error("scan_views", "must be a mapping of fields (standoff_m, look_from, targets)");
+  r.checkKeys(node, "scan_views.", {"standoff_m", "look_from", "targets"});
+  ScanViewSettings v;
+  // Nearer than ~0.2 m the D435 measures no depth; beyond 2 m the UR5 is no help.
+  v.standoff_m = r.number(node, "standoff_m", "scan_views.standoff_m", v.standoff_m, 0.2, 2.0);
+  if (node["look_from"]) {
+    const Eigen::Vector3d d = r.vector<3>(node["look_from"], "scan_views.look_from");
+    if (d.norm() < 1e-6) throw r.error("scan_views.look_from", "is a zero vector; give the direction from the targets towards the camera, e.g. [-1, 0, 0]");
+    v.look_from = d.normalized();
+    // Image up is world +z projected off the optical axis: looking straight up or down leaves
+    // it undefined (and the image would spin with rounding).
+    if (std::abs(v.look_from.z()) > std::cos(10.0 * kDegree)) {
+      throw r.error("scan_views.look_from", "points within 10 deg of vertical; the camera's image up (world +z) is "
+                                            "then undefined: tilt it towards the horizontal");
+    }
+  }
+  const YAML::Node targets = node["targets"];
+  if (!targets) throw r.error("scan_views.targets", "is missing; give a list of [x, y, z] (world, m) or a grid {x, y, z}");
+  if (targets.IsSequence()) {
+    if (targets.size() == 0) throw r.error("scan_views.targets", "is empty; give at least one [x, y, z] (world, m)");
+    for (std::size_t i = 0; i < targets.size(); ++i) {
+      v.targets.push_back(r.vector<3>(targets[i], "scan_views.targets[" + std::to_string(i) + "]"));
+    }
+  } else if (targets.IsMap()) {
+    r.checkKeys(targets, "scan_views.targets.", {"x", "y", "z"});
+    const std::vector<double> xs = gridAxis(r, targets["x"], "scan_views.targets.x");
+    const std::vector<double> ys = gridAxis(r, targets["y"], "scan_views.targets.y");
+    const std::vector<double> zs = gridAxis(r, targets["z"], "scan_views.targets.z");
+    if (xs.size() * ys.size() * zs.size() > 200) {
+      throw r.error("scan_views.targets", "makes " + std::to_string(xs.size() * ys.size() * zs.size()) +
+                                              " views; at most 200 (each costs ~1.5 s of motion): use fewer per axis");
+    }
+    for (const double x : xs) {
+      for (const double y : ys) {
+        for (const double z : zs) v.targets.emplace_back(x, y, z);
+      }
+    }
+    v.grid_counts = {static_cast<int>(xs.size()), static_cast<int>(ys.size()), static_cast<int>(zs.size())};
+  } else {
+    throw r.error("scan_views.targets", "must be a list of [x, y, z] (world, m) or a grid {x: .., y: [from, to, count], z: ..}");
+  }
+  return v;
+}
+
 Eigen::Isometry3d poseFromXyzRpy(const Eigen::Vector3d& xyz, const Eigen::Vector3d& rpy_deg) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.translation() = xyz;
@@ -140,7 +215,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   const YAML::Node root = loadYaml(yaml_text, source);
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
-                         "detector", "scan_viewpoints_deg", "bin_q_deg", "bin_drop_xyz", "home_q_deg", "motion", "grasp", "connect", "heartbeat_hz",
+                         "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -188,16 +263,22 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   }
 
   const YAML::Node views = root["scan_viewpoints_deg"];
-  if (!views) throw r.error("scan_viewpoints_deg", "is missing; give at least one joint vector in degrees");
-  if (!views.IsSequence() || views.size() == 0) {
-    throw r.error("scan_viewpoints_deg", "must be a non-empty list of 6-joint vectors in degrees");
+  if (root["scan_views"]) c.scan_views = parseScanViews(r, root["scan_views"]);
+  if (!views && !c.scan_views) {
+    throw r.error("scan_viewpoints_deg", "is missing (and so is scan_views); give at least one joint vector in degrees, "
+                                         "or places to look at in scan_views");
   }
-  for (std::size_t i = 0; i < views.size(); ++i) {
-    c.scan_viewpoints.push_back(r.jointsDeg(views[i], "scan_viewpoints_deg[" + std::to_string(i) + "]"));
+  if (views) {
+    if (!views.IsSequence() || views.size() == 0) {
+      throw r.error("scan_viewpoints_deg", "must be a non-empty list of 6-joint vectors in degrees");
+    }
+    for (std::size_t i = 0; i < views.size(); ++i) {
+      c.scan_viewpoints.push_back(r.jointsDeg(views[i], "scan_viewpoints_deg[" + std::to_string(i) + "]"));
+    }
   }
   if (!root["bin_q_deg"]) {
     if (c.role == ArmRole::kGrasp) throw r.error("bin_q_deg", "is missing; the Grasp arm needs its bin pose (degrees)");
-    c.bin_q = c.scan_viewpoints.front();
+    c.bin_q = c.scan_viewpoints.empty() ? c.initial_q : c.scan_viewpoints.front();
   } else {
     c.bin_q = r.jointsDeg(root["bin_q_deg"], "bin_q_deg");
   }
@@ -247,6 +328,22 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         static_cast<int>(r.number(k, "max_candidates", "connect.max_candidates", c.connect.max_candidates, 1, 100));
     c.connect.start_search_m =
         r.number(k, "start_search_m", "connect.start_search_m", c.connect.start_search_m, 0.0, 1.0);
+  }
+  c.wood_map.enabled = c.role == ArmRole::kGrasp;
+  if (const YAML::Node w = r.map(root, "wood_map", "wood_map")) {
+    r.checkKeys(w, "wood_map.", {"enabled", "voxel_m", "max_range_m", "target_clearance_m"});
+    if (const YAML::Node e = w["enabled"]) {
+      try {
+        c.wood_map.enabled = e.as<bool>();
+      } catch (const YAML::Exception&) {
+        throw r.error("wood_map.enabled", "must be true or false (got '" + (e.IsScalar() ? e.Scalar() : std::string("a non-scalar")) + "')");
+      }
+    }
+    c.wood_map.voxel_m = r.number(w, "voxel_m", "wood_map.voxel_m", c.wood_map.voxel_m, 0.01, 0.05);
+    c.wood_map.max_range_m =
+        r.number(w, "max_range_m", "wood_map.max_range_m", c.wood_map.max_range_m, 0.2, 3.0, true);
+    c.wood_map.target_clearance_m =
+        r.number(w, "target_clearance_m", "wood_map.target_clearance_m", c.wood_map.target_clearance_m, 0.0, 0.2);
   }
   c.heartbeat_hz = r.number(root, "heartbeat_hz", "heartbeat_hz", c.heartbeat_hz, 0.5, 100.0);
   c.status_hz = r.number(root, "status_hz", "status_hz", c.status_hz, 2.0, 100.0);

@@ -1,7 +1,10 @@
 #include "coharvest/control/arm_skills.hpp"
 
 #include <algorithm>
+#include <array>
+#include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <limits>
 #include <sstream>
 
@@ -73,6 +76,47 @@ cv::Mat fillDepthHoles(const cv::Mat& depth_mm, int radius_px) {
   return filled;
 }
 
+/// The TCP path length of visiting `order` from `from`.
+double pathLength(const std::vector<ScanView>& views, const std::vector<std::size_t>& order, const Eigen::Vector3d& from) {
+  double length = 0.0;
+  Eigen::Vector3d at = from;
+  for (const std::size_t i : order) {
+    length += (views[i].world_T_tcp.translation() - at).norm();
+    at = views[i].world_T_tcp.translation();
+  }
+  return length;
+}
+
+/// Boustrophedon over a grid of `counts` (x, y, z; index (ix * ny + iy) * nz + iz): `axes` names
+/// the outer, middle and inner axis, `flipped` the axes swept from their high end first. Every
+/// line reverses the one before it, so consecutive views are always grid neighbours.
+std::vector<std::size_t> serpentine(const std::array<int, 3>& counts, const std::array<int, 3>& axes,
+                                    const std::array<bool, 3>& flipped) {
+  std::vector<std::size_t> order;
+  const int outer = counts[static_cast<std::size_t>(axes[0])];
+  const int middle = counts[static_cast<std::size_t>(axes[1])];
+  const int inner = counts[static_cast<std::size_t>(axes[2])];
+  int line = 0;
+  for (int a = 0; a < outer; ++a) {
+    for (int bb = 0; bb < middle; ++bb) {
+      const int b = a % 2 == 0 ? bb : middle - 1 - bb;
+      for (int cc = 0; cc < inner; ++cc) {
+        const int c = line % 2 == 0 ? cc : inner - 1 - cc;
+        std::array<int, 3> index{};
+        index[static_cast<std::size_t>(axes[0])] = a;
+        index[static_cast<std::size_t>(axes[1])] = b;
+        index[static_cast<std::size_t>(axes[2])] = c;
+        for (std::size_t k = 0; k < 3; ++k) {
+          if (flipped[k]) index[k] = counts[k] - 1 - index[k];
+        }
+        order.push_back(static_cast<std::size_t>((index[0] * counts[1] + index[1]) * counts[2] + index[2]));
+      }
+      ++line;
+    }
+  }
+  return order;
+}
+
 /// Depth holes on the lone blue apple's own disc (a dark or glossy skin the camera cannot
 /// range, or the sim's depth-hole fault) read as the apple's front surface at its estimated
 /// place: the detection says the apple is there, and unknown pixels are never free to
@@ -103,6 +147,75 @@ int fillTargetAppleHoles(cv::Mat& depth_mm, const core::CameraIntrinsics& intrin
 }
 
 }  // namespace
+
+Eigen::Isometry3d scanCameraPose(const Eigen::Vector3d& target, const ScanViewSettings& views) {
+  const Eigen::Vector3d z = -views.look_from.normalized();
+  // Optical frame: y is image down. World -z off the optical axis keeps the image upright.
+  Eigen::Vector3d y = -(Eigen::Vector3d::UnitZ() - z * z.z());
+  y.normalize();
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear().col(0) = y.cross(z);
+  pose.linear().col(1) = y;
+  pose.linear().col(2) = z;
+  pose.translation() = target + views.look_from.normalized() * views.standoff_m;
+  return pose;
+}
+
+std::vector<ScanView> orderScanViews(const ScanViewSettings& views, const Eigen::Isometry3d& tcp_T_camera,
+                                     const Eigen::Vector3d& tcp_now) {
+  std::vector<ScanView> all;
+  const Eigen::Isometry3d camera_T_tcp = tcp_T_camera.inverse(Eigen::Isometry);
+  for (const Eigen::Vector3d& target : views.targets) {
+    ScanView v;
+    v.target = target;
+    v.world_T_camera = scanCameraPose(target, views);
+    v.world_T_tcp = v.world_T_camera * camera_T_tcp;
+    all.push_back(v);
+  }
+  std::vector<std::size_t> best;
+  const bool grid = views.grid_counts.size() == 3 &&
+                    static_cast<std::size_t>(views.grid_counts[0]) * static_cast<std::size_t>(views.grid_counts[1]) *
+                            static_cast<std::size_t>(views.grid_counts[2]) == all.size();
+  if (grid) {
+    const std::array<int, 3> counts{views.grid_counts[0], views.grid_counts[1], views.grid_counts[2]};
+    double best_start = std::numeric_limits<double>::infinity();
+    double best_length = std::numeric_limits<double>::infinity();
+    std::array<int, 3> axes{0, 1, 2};
+    do {
+      for (int corner = 0; corner < 8; ++corner) {
+        const std::array<bool, 3> flipped{(corner & 1) != 0, (corner & 2) != 0, (corner & 4) != 0};
+        std::vector<std::size_t> order = serpentine(counts, axes, flipped);
+        const double start = (all[order.front()].world_T_tcp.translation() - tcp_now).norm();
+        const double length = pathLength(all, order, tcp_now);
+        // The nearest corner first (1 mm decides nothing), then the shortest sweep from it.
+        if (start < best_start - 1e-3 || (start < best_start + 1e-3 && length < best_length - 1e-9)) {
+          best_start = std::min(best_start, start);
+          best_length = length;
+          best = std::move(order);
+        }
+      }
+    } while (std::next_permutation(axes.begin(), axes.end()));
+  } else {
+    std::vector<bool> used(all.size(), false);
+    Eigen::Vector3d at = tcp_now;
+    for (std::size_t k = 0; k < all.size(); ++k) {
+      std::size_t next = all.size();
+      for (std::size_t i = 0; i < all.size(); ++i) {
+        if (!used[i] && (next == all.size() || (all[i].world_T_tcp.translation() - at).norm() <
+                                                   (all[next].world_T_tcp.translation() - at).norm())) {
+          next = i;
+        }
+      }
+      used[next] = true;
+      best.push_back(next);
+      at = all[next].world_T_tcp.translation();
+    }
+  }
+  std::vector<ScanView> ordered;
+  ordered.reserve(best.size());
+  for (const std::size_t i : best) ordered.push_back(all[i]);
+  return ordered;
+}
 
 const char* toString(SkillKind kind) {
   switch (kind) {
@@ -135,12 +248,22 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
       intrinsics_(intrinsics),
       sink_(std::move(sink)),
       poses_(model, config.world_T_base),
+      tcp_T_camera_(poses_.worldTTcp(core::JointVector6::Zero()).inverse(Eigen::Isometry) *
+                    poses_.worldTCamera(core::JointVector6::Zero())),
       world_T_root_(worldTRoot(model, config.world_T_base)),
       checker_(model, world_T_root_, groundOnly(), collisionConfig(config)),
       planner_(model, plannerConfig(config)) {
   if (config.other_world_T_base) other_world_T_root_ = worldTRoot(model, *config.other_world_T_base);
   // A STOP or a newer command must not wait for an RRT-Connect search to run out of iterations.
   planner_.setCancellation([this] { return abort_.load(); });
+  if (config.wood_map.enabled) {
+    WoodMapConfig wood;
+    wood.voxel_size_m = config.wood_map.voxel_m;
+    wood.max_depth_m = config.wood_map.max_range_m;
+    wood.min_depth_m = std::min(wood.min_depth_m, wood.max_depth_m);
+    wood.target_clearance_m = config.wood_map.target_clearance_m;
+    wood_map_.emplace(wood);
+  }
 }
 
 void ArmSkills::updateOtherArm() {
@@ -162,6 +285,59 @@ void ArmSkills::updateOtherArm() {
     configurations.emplace_back(other->remaining[(k * n) / std::min(n, kOtherArmSamples) - 1]);
   }
   checker_.setOtherArm(model_, *other_world_T_root_, configurations);
+}
+
+double ArmSkills::woodCarveMargin() const {
+  // A voxel is a cube: its centre may lie this far outside a padded link whose surface it
+  // still reaches (half the cube's diagonal), plus the checker's padding and a little more.
+  return config_.motion.link_padding_m + 0.5 * std::sqrt(3.0) * config_.wood_map.voxel_m + 0.005;
+}
+
+void ArmSkills::recordWood(const PerceivedFrame& frame) {
+  if (!wood_map_) return;
+  const std::shared_ptr<const CameraFrame> raw = driver_.newestFrame();
+  // Perception keeps boxes, not images: take the newest frame, which shows the same view as
+  // long as the arm has not moved since the perceived one.
+  if (!raw || raw->bgr.empty() || raw->depth_mm.empty() || raw->stamp_s < frame.stamp_s ||
+      (raw->joints - frame.joints).cwiseAbs().maxCoeff() > config_.motion.arrival_tolerance_rad) {
+    return;
+  }
+  std::vector<perception::PixelBox> apples;
+  apples.reserve(frame.apples.size());
+  for (const LocatedApple& apple : frame.apples) apples.push_back(apple.detection.box);
+  try {
+    (void)wood_map_->insertFrame(raw->bgr, raw->depth_mm, raw->intrinsics, poses_.worldTCamera(raw->joints), apples);
+  } catch (const std::invalid_argument&) {
+    return;  // a frame the driver delivered malformed carries no wood; the next one may
+  }
+  // Neither arm is wood: the grey links turn brown-orange in low sun, and a voxel left where
+  // the other arm stood would block that place after it moved away.
+  wood_map_->carveArm(model_, world_T_root_, raw->joints, woodCarveMargin());
+  if (other_world_T_root_) {
+    if (const std::optional<OtherArmReading> other = driver_.otherArm()) {
+      wood_map_->carveArm(model_, *other_world_T_root_, other->current, woodCarveMargin() + 0.02);
+    }
+  }
+}
+
+void ArmSkills::updateWoodObstacles() {
+  if (!wood_map_) return;
+  // Where the arm stands is free, whatever a reading said: else the planner refuses to start.
+  wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
+  if (wood_applied_ && wood_map_->revision() == wood_applied_revision_ && wood_target_ == wood_applied_target_) return;
+  planning::WorldObstacles obstacles = groundOnly();
+  const std::size_t voxels = wood_map_->addTo(obstacles, wood_target_);
+  obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels)";
+  const auto began = std::chrono::steady_clock::now();
+  checker_.setObstacles(obstacles);
+  const double build_ms = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
+  wood_applied_ = true;
+  wood_applied_revision_ = wood_map_->revision();
+  wood_applied_target_ = wood_target_;
+  std::ostringstream t;
+  t.precision(0);
+  t << std::fixed << (timings_.empty() ? "" : "; ") << "wood map " << voxels << " voxels (octree " << build_ms << " ms)";
+  timings_ += t.str();
 }
 
 Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
@@ -243,6 +419,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
         t.precision(2);
         t << std::fixed << (timings_.empty() ? "" : "; ") << what.substr(0, what.find(" (")) << " " << duration << "/"
           << driver_.now() - start << " s";
+        if (plan_s_ >= 0.0) t << " (plan " << std::setprecision(0) << 1000.0 * plan_s_ << " ms)";
         timings_ += t.str();
         return m;
       }
@@ -340,15 +517,23 @@ std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string
 
 ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const std::string& what) {
   updateOtherArm();
+  updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
-  return execute(planner_.planToJoints(checker_, start, goal), goal, what);
+  const auto planning_began = std::chrono::steady_clock::now();
+  const planning::MoveResult move = planner_.planToJoints(checker_, start, goal);
+  plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
+  Motion m = execute(move, goal, what);
+  plan_s_ = -1.0;
+  return m;
 }
 
 ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
   updateOtherArm();
+  updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
+  const auto planning_began = std::chrono::steady_clock::now();
   planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp);
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
                           move.status == planning::MoveStatus::kGoalInvalid)) {
@@ -364,8 +549,31 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
       }
     }
   }
-  if (!move.planned()) return execute(move, start, what);
-  return execute(move, move.path.back(), what);
+  plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
+  Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
+  plan_s_ = -1.0;
+  return m;
+}
+
+ArmSkills::Motion ArmSkills::moveToScanView(const ScanView& view, const std::string& what) {
+  updateOtherArm();
+  updateWoodObstacles();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
+  const core::JointVector6 start = currentJoints();
+  const std::vector<core::JointVector6> solutions =
+      planner_.ik().solveNear(config_.world_T_base.inverse(Eigen::Isometry) * view.world_T_tcp, start);
+  Motion m;
+  if (solutions.empty()) {
+    m.reason = what + ": no IK solution within the joint limits for the TCP at " + fmt(view.world_T_tcp.translation());
+    return m;
+  }
+  std::string first_refusal;
+  for (const core::JointVector6& goal : solutions) {
+    if (checker_.check(goal) == planning::StateValidity::kValid) return moveToJoints(goal, what);
+    if (first_refusal.empty()) first_refusal = checker_.explain(goal).describe();
+  }
+  m.reason = what + ": all " + std::to_string(solutions.size()) + " IK solution(s) collide (first: " + first_refusal + ")";
+  return m;
 }
 
 std::optional<double> ArmSkills::waitForRest(double timeout_s) {
@@ -398,6 +606,7 @@ std::optional<PerceivedFrame> ArmSkills::stillFrame(std::string& reason) {
   // A frame exposed after rest began shows the scene from this pose, not a blur of the move.
   std::optional<PerceivedFrame> frame = perception_.perceivedAfter(*rest, config_.motion.frame_timeout_s, abort_);
   if (!frame) reason = abort_.load() ? "aborted" : "no camera frame captured at rest within the frame timeout";
+  if (frame) recordWood(*frame);
   return frame;
 }
 
@@ -443,6 +652,7 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   task_id_ = task.id;
   timings_.clear();
   recoveries_.clear();
+  wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target : std::nullopt;
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
     case SkillKind::kMoveAlong: return moveAlong(task);
@@ -466,9 +676,21 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
   std::vector<PerceivedFrame> seen;  // held back for confirmation when scan_min_views > 1
   std::size_t apples = 0;
   std::string skipped;
-  for (std::size_t i = 0; i < config_.scan_viewpoints.size(); ++i) {
-    const std::string what = "scan viewpoint " + std::to_string(i + 1) + "/" + std::to_string(config_.scan_viewpoints.size());
-    const Motion m = moveToJoints(config_.scan_viewpoints[i], what);
+  // Joint viewpoints first (the scenes that were tuned with them keep their first looks), then
+  // the looked-at views in a short order from wherever the arm then stands.
+  std::vector<ScanView> looks;
+  const std::size_t joint_count = config_.scan_viewpoints.size();
+  std::size_t total = joint_count;
+  if (config_.scan_views) total += config_.scan_views->targets.size();
+  for (std::size_t i = 0; i < total; ++i) {
+    if (i == joint_count && config_.scan_views) {
+      const Eigen::Vector3d tcp = poses_.worldTTcp(currentJoints()).translation();
+      looks = orderScanViews(*config_.scan_views, tcp_T_camera_, tcp);
+    }
+    const std::string what = "scan viewpoint " + std::to_string(i + 1) + "/" + std::to_string(total);
+    const Motion m = i < joint_count ? moveToJoints(config_.scan_viewpoints[i], what)
+                                     : moveToScanView(looks[i - joint_count],
+                                                      what + " (looking at " + fmt(looks[i - joint_count].target) + ")");
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) {
       // An unreachable viewpoint costs coverage, not the scan: the others may still see the apples.
@@ -521,7 +743,7 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();
-  o.reason = std::to_string(observed) + "/" + std::to_string(config_.scan_viewpoints.size()) + " viewpoints, " +
+  o.reason = std::to_string(observed) + "/" + std::to_string(total) + " viewpoints, " +
              std::to_string(apples) + " apple observation(s)" +
              (unconfirmed > 0 ? ", " + std::to_string(unconfirmed) + " seen from fewer than " +
                                     std::to_string(config_.detector.scan_min_views) + " viewpoints left out"

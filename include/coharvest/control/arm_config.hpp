@@ -85,6 +85,32 @@ struct ConnectSettings {
   double start_search_m = 0.25;
 };
 
+/// Scan viewpoints given as places to look at (deploy/config/<role>_arm.yaml `scan_views`): the
+/// camera looks at each target from `standoff_m` away along `look_from`, image up towards world
+/// +z. Places, unlike joint vectors, say what the scan covers, and stay right when the arm's
+/// mount or camera changes; the arm finds the joints by IK at run time.
+struct ScanViewSettings {
+  double standoff_m = 0.55;  ///< camera optical centre to target, m
+  /// Unit direction from each target towards the camera, world (the file's vector, unit-ised).
+  Eigen::Vector3d look_from = Eigen::Vector3d(-1.0, 0.0, 0.0);
+  std::vector<Eigen::Vector3d> targets;  ///< world, m; a grid expanded x-major, then y, then z
+  /// Counts along x, y, z when the targets came from a grid (the scan then visits them in a
+  /// serpentine); empty for an explicit list (visited nearest-neighbour first).
+  std::vector<int> grid_counts;
+};
+
+/// The Grasp arm's map of the tree's wood from its still frames (`wood_map:`; see WoodMap):
+/// branches become obstacles of every motion, leaves do not.
+struct WoodMapSettings {
+  bool enabled = false;             ///< the loader's default: on for the grasp role, off for search
+  double voxel_m = 0.02;            ///< [0.01, 0.05]: voxel (and octree leaf) edge
+  double max_range_m = 1.2;         ///< (0.2, 3]: depth readings farther than this are not fused
+  /// [0, 0.2]: no obstacle this near the apple being approached. Its stem and the branch it hangs
+  /// on lie ~9 cm from its centre, nearer once voxelized: at 0.06 most contact poses on
+  /// orchard_row seed 12 were refused (1 of 20 picked, against 3 of 20 at 0.10).
+  double target_clearance_m = 0.10;
+};
+
 /// Everything an arm process is configured with (deploy/config/<role>_arm.yaml). Loaded and
 /// validated at start: a bad field is a core::InputError naming the file, the field and the fix.
 struct ArmConfig {
@@ -101,6 +127,9 @@ struct ArmConfig {
   core::JointVector6 initial_q = core::JointVector6::Zero();  ///< informational; the driver reports the real joints
   DetectorSettings detector;
   std::vector<core::JointVector6> scan_viewpoints;  ///< rad (the file gives degrees)
+  /// Looked-at places the scan visits after the joint viewpoints. Unset: joint viewpoints only.
+  /// At least one of the two is given.
+  std::optional<ScanViewSettings> scan_views;
   core::JointVector6 bin_q = core::JointVector6::Zero();  ///< rad (the file gives degrees)
   /// PLACE releases with the TCP here (world, m), the tool kept as it left the apple: a short
   /// move over a bin that stands near the picking poses. Unset: PLACE goes to bin_q.
@@ -111,6 +140,7 @@ struct ArmConfig {
   MotionSettings motion;
   GraspSettings grasp;
   ConnectSettings connect;
+  WoodMapSettings wood_map;
   double heartbeat_hz = 4.0;
   double status_hz = 2.0;
 };

@@ -12,6 +12,7 @@
 #include "coharvest/control/arm_config.hpp"
 #include "coharvest/control/arm_driver.hpp"
 #include "coharvest/control/frame_perception.hpp"
+#include "coharvest/control/wood_map.hpp"
 #include "coharvest/core/robot_model.hpp"
 #include "coharvest/planning/heuristic_positioning.hpp"
 #include "coharvest/planning/joint_space_planner.hpp"
@@ -67,6 +68,27 @@ struct PathProposalResult {
   std::string reason;
 };
 
+/// One place the scan looks at (ArmConfig::scan_views), with the poses that see it.
+struct ScanView {
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();                ///< world
+  Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();  ///< camera_color_optical_frame
+  Eigen::Isometry3d world_T_tcp = Eigen::Isometry3d::Identity();     ///< what the IK is asked for
+};
+
+/// The camera pose that looks at `target` from `views.standoff_m` away along `views.look_from`:
+/// the optical axis (z) through the target, image down (y) towards world -z, so image up is
+/// world +z as far as the view direction allows. `views.look_from` must be unit and not vertical
+/// (the loader ensures both).
+[[nodiscard]] Eigen::Isometry3d scanCameraPose(const Eigen::Vector3d& target, const ScanViewSettings& views);
+
+/// The views of `views` in the order the scan visits them, each with its camera pose and the TCP
+/// pose that puts the camera there (`tcp_T_camera`: the camera's mount on the tool). A grid
+/// (views.grid_counts) is swept as a serpentine: the corner whose TCP is nearest `tcp_now` first,
+/// then along the rows that make the shortest TCP path; an explicit list goes nearest-neighbour
+/// first from `tcp_now`. Either keeps the motion between views short.
+[[nodiscard]] std::vector<ScanView> orderScanViews(const ScanViewSettings& views, const Eigen::Isometry3d& tcp_T_camera,
+                                                   const Eigen::Vector3d& tcp_now);
+
 /// The command executors of one arm, written against ArmDriver and plain values. One command
 /// runs at a time (the control thread's); requestAbort() may be called from any thread and makes
 /// the running command stop the arm and end kAborted.
@@ -106,6 +128,10 @@ class ArmSkills {
   /// The TCP now (world), from the driver's joints.
   [[nodiscard]] std::optional<Eigen::Vector3d> tcpNow() const;
   [[nodiscard]] const CameraPoseModel& poses() const { return poses_; }
+  /// The tree's wood seen so far (ArmConfig::wood_map); null when the map is off.
+  [[nodiscard]] const WoodMap* woodMap() const { return wood_map_ ? &*wood_map_ : nullptr; }
+  /// The camera's mount: camera_color_optical_frame in the tcp frame (from the URDF).
+  [[nodiscard]] const Eigen::Isometry3d& tcpTCamera() const { return tcp_T_camera_; }
   /// TCP pose at `position` whose z (the cup axis, the camera's view direction) points at
   /// `look_at`, rolled to stay nearest `reference`'s orientation.
   [[nodiscard]] static Eigen::Isometry3d lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
@@ -120,6 +146,10 @@ class ArmSkills {
   };
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what);
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
+  /// The scan's move to a looked-at view: the collision-free IK solution nearest the current
+  /// joints (the camera's roll is part of the view, so unlike moveToPose no other roll is
+  /// tried), then the checked planner.
+  [[nodiscard]] Motion moveToScanView(const ScanView& view, const std::string& what);
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what);
   /// When the current joints fail the checker with a self or ground contact, moves the arm out
   /// (back along -tool z, else a straight joint move to the nearest scan viewpoint, else to
@@ -130,6 +160,14 @@ class ArmSkills {
   /// is left of its trajectory), before every plan; without a reading, or without its base
   /// pose in the config, there is no other arm to check against.
   void updateOtherArm();
+  /// Gives the checker the wood map (less what lies near the apple being approached) when it or
+  /// the target changed since the last plan, after carving out the arm where it stands.
+  void updateWoodObstacles();
+  /// Fuses the raw frame behind `frame` (the driver's newest, still at the same pose) into the
+  /// wood map, its detections left out.
+  void recordWood(const PerceivedFrame& frame);
+  /// How far beyond a link's padded shape a voxel centre is carved: the cube's half diagonal on top.
+  [[nodiscard]] double woodCarveMargin() const;
   /// The straight move start -> goal is free, except that states within the relax distance of
   /// `start` may keep `contact` (the same pair of links, or the same link in the ground).
   [[nodiscard]] bool escapeIsFree(const core::JointVector6& start, const core::JointVector6& goal,
@@ -151,6 +189,7 @@ class ArmSkills {
   core::CameraIntrinsics intrinsics_;
   ObservationSink sink_;
   CameraPoseModel poses_;
+  Eigen::Isometry3d tcp_T_camera_;
   Eigen::Isometry3d world_T_root_;
   planning::ArmCollisionChecker checker_;
   planning::JointSpacePlanner planner_;
@@ -159,6 +198,12 @@ class ArmSkills {
   std::string timings_;
   std::string recoveries_;
   std::optional<Eigen::Isometry3d> other_world_T_root_;
+  std::optional<WoodMap> wood_map_;
+  std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
+  bool wood_applied_ = false;
+  std::uint64_t wood_applied_revision_ = 0;
+  std::optional<Eigen::Vector3d> wood_applied_target_;
+  double plan_s_ = -1.0;  ///< wall time of the last plan, for the motion's timing entry; < 0: none
 };
 
 }  // namespace coharvest::control

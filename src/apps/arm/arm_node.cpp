@@ -465,7 +465,9 @@ struct ArmNode::Impl {
         return 1;
       }
     }
-    log("connected; " + std::to_string(config.scan_viewpoints.size()) + " scan viewpoint(s)");
+    log("connected; " + std::to_string(config.scan_viewpoints.size()) + " scan viewpoint(s)" +
+        (config.scan_views ? " and " + std::to_string(config.scan_views->targets.size()) + " scan view(s)" : "") +
+        (config.wood_map.enabled ? ", wood map on" : ""));
     inference.start();
     std::thread control_thread([this] { controlLoop(); });
     const auto heartbeat_period = std::chrono::duration<double>(1.0 / config.heartbeat_hz);

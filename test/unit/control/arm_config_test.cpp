@@ -142,6 +142,99 @@ TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {
   EXPECT_NEAR(c.initial_q[0], 101.2 * 3.14159265358979323846 / 180.0, 1e-12);
 }
 
+const std::string kViews = R"(
+scan_views:
+  standoff_m: 0.5
+  look_from: [-2.0, 0.0, 0.0]
+  targets: {x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]}
+)";
+
+TEST(ArmConfigTest, ScanViewsGridExpandsXThenYThenZ) {
+  const ArmConfig c = parseArmConfig(kValid + kViews, "arm.yaml");
+  ASSERT_TRUE(c.scan_views.has_value());
+  const ScanViewSettings& v = *c.scan_views;
+  EXPECT_DOUBLE_EQ(v.standoff_m, 0.5);
+  EXPECT_NEAR((v.look_from - Eigen::Vector3d(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);  // unit-ised
+  ASSERT_EQ(v.targets.size(), 6U);
+  EXPECT_EQ(v.grid_counts, (std::vector<int>{1, 3, 2}));
+  EXPECT_NEAR((v.targets[0] - Eigen::Vector3d(-0.1, -0.8, 0.8)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((v.targets[1] - Eigen::Vector3d(-0.1, -0.8, 1.4)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((v.targets[2] - Eigen::Vector3d(-0.1, -0.4, 0.8)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((v.targets[5] - Eigen::Vector3d(-0.1, 0.0, 1.4)).norm(), 0.0, 1e-12);
+  EXPECT_EQ(c.scan_viewpoints.size(), 1U);  // the joint viewpoints stay
+}
+
+TEST(ArmConfigTest, ScanViewsListDefaultsAndViewsAlone) {
+  std::string text = kValid;
+  text.replace(text.find("scan_viewpoints_deg:\n  - [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]\n"),
+               std::string("scan_viewpoints_deg:\n  - [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]\n").size(), "");
+  const ArmConfig c = parseArmConfig(text + "scan_views: {targets: [[-0.1, -0.3, 1.2], [-0.1, 0.0, 1.2]]}\n", "arm.yaml");
+  EXPECT_TRUE(c.scan_viewpoints.empty());
+  ASSERT_TRUE(c.scan_views.has_value());
+  EXPECT_DOUBLE_EQ(c.scan_views->standoff_m, 0.55);
+  EXPECT_NEAR((c.scan_views->look_from - Eigen::Vector3d(-1.0, 0.0, 0.0)).norm(), 0.0, 1e-12);
+  EXPECT_EQ(c.scan_views->targets.size(), 2U);
+  EXPECT_TRUE(c.scan_views->grid_counts.empty());
+  // Neither joint viewpoints nor views: the scan would see nothing.
+  const std::string message = errorOf(text);
+  EXPECT_NE(message.find("'scan_viewpoints_deg'"), std::string::npos) << message;
+  EXPECT_NE(message.find("scan_views"), std::string::npos) << message;
+}
+
+TEST(ArmConfigTest, EveryScanViewsErrorNamesItsField) {
+  const auto views = [](const std::string& from, const std::string& to) {
+    std::string text = kViews;
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return kValid + text.replace(at, from.size(), to);
+  };
+  struct Case {
+    std::string text;
+    std::string field;
+    std::string fix;  ///< a word of the fix the message must give
+  };
+  const std::vector<Case> cases = {
+      {kValid + "scan_views: [1, 2]\n", "'scan_views'", "mapping"},
+      {views("standoff_m: 0.5", "standoff: 0.5"), "'scan_views.standoff'", "known fields"},
+      {views("standoff_m: 0.5", "standoff_m: 0.05"), "'scan_views.standoff_m'", "[0.2, 2]"},
+      {views("standoff_m: 0.5", "standoff_m: far"), "'scan_views.standoff_m'", "number"},
+      {views("[-2.0, 0.0, 0.0]", "[0.0, 0.0, 0.0]"), "'scan_views.look_from'", "zero"},
+      {views("[-2.0, 0.0, 0.0]", "[0.1, 0.0, -1.0]"), "'scan_views.look_from'", "vertical"},
+      {views("[-2.0, 0.0, 0.0]", "[-1.0, 0.0]"), "'scan_views.look_from'", "3 numbers"},
+      {views("  targets: {x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]}\n", ""), "'scan_views.targets'", "missing"},
+      {views("{x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]}", "[]"), "'scan_views.targets'", "empty"},
+      {views("{x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]}", "[[-0.1, 0.0]]"), "'scan_views.targets[0]'",
+       "3 numbers"},
+      {views("{x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]}", "here"), "'scan_views.targets'", "grid"},
+      {views("x: -0.1, ", ""), "'scan_views.targets.x'", "missing"},
+      {views("x: -0.1", "x: front"), "'scan_views.targets.x'", "number"},
+      {views("[-0.8, 0.0, 3]", "[-0.8, 0.0, 2.5]"), "'scan_views.targets.y'", "whole number"},
+      {views("[-0.8, 0.0, 3]", "[-0.8, 0.0, 1]"), "'scan_views.targets.y'", "[2, 50]"},
+      {views("[-0.8, 0.0, 3]", "[-0.8, -0.8, 3]"), "'scan_views.targets.y'", "single number"},
+      {views("[-0.8, 0.0, 3]", "[-0.8, 0.0]"), "'scan_views.targets.y'", "[from, to, count]"},
+      {views("[0.8, 1.4, 2]", "[0.8, 1.4, 2], w: 1"), "'scan_views.targets.w'", "known fields"},
+      {views("x: -0.1, y: [-0.8, 0.0, 3], z: [0.8, 1.4, 2]", "x: [-0.2, 0, 10], y: [-0.8, 0.0, 10], z: [0.8, 1.4, 3]"),
+       "'scan_views.targets'", "at most 200"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const Case& c = cases[i];
+    const std::string message = errorOf(c.text);
+    EXPECT_NE(message.find("arm.yaml"), std::string::npos) << i << ": " << message;
+    EXPECT_NE(message.find(c.field), std::string::npos) << i << ": expected " << c.field << " in: " << message;
+    EXPECT_NE(message.find(c.fix), std::string::npos) << i << ": expected '" << c.fix << "' in: " << message;
+  }
+  // A larger grid within the bound is fine.
+  EXPECT_EQ(parseArmConfig(views("[-0.8, 0.0, 3]", "[-0.8, 0.0, 20]"), "arm.yaml").scan_views->targets.size(), 40U);
+}
+
+TEST(ArmConfigTest, ShippedOrchardGraspConfigLoadsWithAViewGrid) {
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  const ArmConfig grasp = loadArmConfig(dir / "grasp_arm_orchard_row.yaml");
+  EXPECT_EQ(grasp.role, ArmRole::kGrasp);
+  ASSERT_TRUE(grasp.scan_views.has_value());
+  EXPECT_GE(grasp.scan_views->targets.size(), 6U);
+}
+
 TEST(ArmConfigTest, MissingFilesAreNamed) {
   try {
     (void)loadArmConfig("/nonexistent/arm.yaml");
@@ -149,6 +242,29 @@ TEST(ArmConfigTest, MissingFilesAreNamed) {
   } catch (const core::InputError& error) {
     EXPECT_NE(std::string(error.what()).find("/nonexistent/arm.yaml"), std::string::npos);
   }
+}
+
+TEST(ArmConfigTest, WoodMapIsOnForTheGraspArmAndValidated) {
+  const ArmConfig grasp = parseArmConfig(kValid, "arm.yaml");
+  EXPECT_TRUE(grasp.wood_map.enabled);
+  EXPECT_DOUBLE_EQ(grasp.wood_map.voxel_m, 0.02);
+  EXPECT_DOUBLE_EQ(grasp.wood_map.max_range_m, 1.2);
+  EXPECT_DOUBLE_EQ(grasp.wood_map.target_clearance_m, 0.10);
+  EXPECT_FALSE(parseArmConfig(replaced("role: grasp", "role: search"), "arm.yaml").wood_map.enabled);
+  const ArmConfig c = parseArmConfig(
+      kValid + "wood_map: {enabled: false, voxel_m: 0.025, max_range_m: 1.0, target_clearance_m: 0.05}\n", "arm.yaml");
+  EXPECT_FALSE(c.wood_map.enabled);
+  EXPECT_DOUBLE_EQ(c.wood_map.voxel_m, 0.025);
+  EXPECT_DOUBLE_EQ(c.wood_map.max_range_m, 1.0);
+  EXPECT_DOUBLE_EQ(c.wood_map.target_clearance_m, 0.05);
+  EXPECT_NE(errorOf(kValid + "wood_map: {voxel_m: 0.2}\n").find("arm.yaml: field 'wood_map.voxel_m' is 0.2; it must lie in"),
+            std::string::npos);
+  EXPECT_NE(errorOf(kValid + "wood_map: {enabled: maybe}\n").find("field 'wood_map.enabled' must be true or false"),
+            std::string::npos);
+  EXPECT_NE(errorOf(kValid + "wood_map: {voxels: 1}\n").find("field 'wood_map.voxels' is not a known field"),
+            std::string::npos);
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  EXPECT_TRUE(loadArmConfig(dir / "grasp_arm.yaml").wood_map.enabled);
 }
 
 }  // namespace

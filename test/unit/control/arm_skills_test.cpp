@@ -1,6 +1,9 @@
 #include "coharvest/control/arm_skills.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <iostream>
 
 #include <gtest/gtest.h>
 
@@ -74,6 +77,166 @@ TEST(ArmSkillsTest, ScanVisitsEveryViewpointAndPublishesItsObservationsAtRest) {
   ASSERT_TRUE(outcome.reached_location.has_value());
   EXPECT_LT((*outcome.reached_location - poses.worldTTcp(rig.config.scan_viewpoints.back()).translation()).norm(), 0.01);
   EXPECT_EQ(rig.driver.trajectories.size(), 2U);
+}
+
+/// Distance from `point` to the camera's optical axis (its z through its origin), and how far
+/// along the axis it lies.
+std::pair<double, double> offAxis(const Eigen::Isometry3d& world_T_camera, const Eigen::Vector3d& point) {
+  const Eigen::Vector3d in_camera = world_T_camera.inverse(Eigen::Isometry) * point;
+  return {in_camera.head<2>().norm(), in_camera.z()};
+}
+
+TEST(ScanViewsTest, CameraLooksThroughTheTargetFromTheStandoffWithImageUp) {
+  ScanViewSettings views;
+  views.standoff_m = 0.55;
+  for (const Eigen::Vector3d& from : {Eigen::Vector3d(-1.0, 0.0, 0.0), Eigen::Vector3d(-1.0, 0.4, 0.3),
+                                      Eigen::Vector3d(-0.3, -1.0, -0.5)}) {
+    views.look_from = from.normalized();
+    const Eigen::Vector3d target(-0.1, -0.4, 1.3);
+    const Eigen::Isometry3d camera = scanCameraPose(target, views);
+    const auto [off, along] = offAxis(camera, target);
+    EXPECT_LT(off, 1e-9);
+    EXPECT_NEAR(along, 0.55, 1e-9);  // in front of the camera, not behind
+    EXPECT_NEAR((camera.linear().transpose() * camera.linear() - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
+    EXPECT_NEAR(camera.linear().determinant(), 1.0, 1e-12);
+    // Image up (-y of the optical frame) points up, and the image rows stay level.
+    EXPECT_GT(-camera.linear().col(1).z(), 0.5);
+    EXPECT_NEAR(camera.linear().col(0).z(), 0.0, 1e-12);
+  }
+}
+
+TEST(ScanViewsTest, TheTcpPoseFoundByIkPutsTheCameraOnTheView) {
+  const ArmConfig config = graspConfig();
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, config.world_T_base);
+  const Eigen::Isometry3d tcp_T_camera =
+      poses.worldTTcp(config.initial_q).inverse(Eigen::Isometry) * poses.worldTCamera(config.initial_q);
+  const core::UrInverseKinematics ik(model, "base", "tcp");
+  ScanViewSettings views;
+  views.standoff_m = 0.5;
+  views.targets = {Eigen::Vector3d(-0.1, -0.06, 1.45), Eigen::Vector3d(-0.1, -0.7, 1.0), Eigen::Vector3d(-0.1, 0.1, 1.6)};
+  const std::vector<ScanView> ordered =
+      orderScanViews(views, tcp_T_camera, poses.worldTTcp(config.initial_q).translation());
+  ASSERT_EQ(ordered.size(), 3U);
+  for (const ScanView& view : ordered) {
+    const std::optional<core::JointVector6> q =
+        ik.nearest(config.world_T_base.inverse(Eigen::Isometry) * view.world_T_tcp, config.initial_q);
+    ASSERT_TRUE(q.has_value()) << view.target.transpose();
+    // The camera as the arm's own FK puts it at those joints, not as the conversion assumed.
+    const Eigen::Isometry3d camera = poses.worldTCamera(*q);
+    const auto [off, along] = offAxis(camera, view.target);
+    EXPECT_LT(off, 1e-3) << view.target.transpose();
+    EXPECT_NEAR(along, 0.5, 1e-3);
+    EXPECT_NEAR((camera.translation() - view.world_T_camera.translation()).norm(), 0.0, 1e-3);
+    EXPECT_GT(-camera.linear().col(1).z(), 0.9);  // upright
+  }
+}
+
+TEST(ScanViewsTest, AGridIsSweptAsASerpentineFromTheCornerNearestTheTcp) {
+  ScanViewSettings views;
+  views.standoff_m = 0.5;
+  // 3 columns (y) x 2 rows (z), expanded as the loader does: x, then y, then z.
+  for (const double y : {-0.8, -0.4, 0.0}) {
+    for (const double z : {0.9, 1.3}) views.targets.emplace_back(-0.1, y, z);
+  }
+  views.grid_counts = {1, 3, 2};
+  const Eigen::Isometry3d tcp_T_camera = Eigen::Isometry3d::Identity();  // camera at the TCP: positions compare directly
+  for (const Eigen::Vector3d& corner : {Eigen::Vector3d(-0.1, 0.0, 1.3), Eigen::Vector3d(-0.1, -0.8, 0.9)}) {
+    const Eigen::Vector3d tcp_now = corner + Eigen::Vector3d(-0.5, 0.05, 0.05);  // just off that corner's view
+    const std::vector<ScanView> ordered = orderScanViews(views, tcp_T_camera, tcp_now);
+    ASSERT_EQ(ordered.size(), 6U);
+    EXPECT_NEAR((ordered.front().target - corner).norm(), 0.0, 1e-12);
+    double length = 0.0;
+    for (std::size_t i = 1; i < ordered.size(); ++i) {
+      const double step = (ordered[i].target - ordered[i - 1].target).norm();
+      // Every move goes to a grid neighbour (0.4 m apart both ways): no diagonal, no jump back.
+      EXPECT_NEAR(step, 0.4, 1e-9) << i;
+      length += step;
+    }
+    EXPECT_NEAR(length, 2.0, 1e-9);
+    for (const Eigen::Vector3d& t : views.targets) {
+      EXPECT_EQ(std::count_if(ordered.begin(), ordered.end(), [&](const ScanView& v) { return (v.target - t).norm() < 1e-12; }), 1);
+    }
+  }
+  // Rows run along the short steps: 4 columns 0.3 m apart x 2 rows 0.6 m apart cost 6 x 0.3 +
+  // 0.6 = 2.4 m swept along y, 4 x 0.6 + 3 x 0.3 = 3.3 m zig-zagging along z.
+  views.targets.clear();
+  for (const double y : {-0.9, -0.6, -0.3, 0.0}) {
+    for (const double z : {0.9, 1.5}) views.targets.emplace_back(-0.1, y, z);
+  }
+  views.grid_counts = {1, 4, 2};
+  const std::vector<ScanView> ordered = orderScanViews(views, tcp_T_camera, Eigen::Vector3d(-0.6, -0.9, 0.9));
+  ASSERT_EQ(ordered.size(), 8U);
+  EXPECT_NEAR((ordered.front().target - Eigen::Vector3d(-0.1, -0.9, 0.9)).norm(), 0.0, 1e-12);
+  const std::vector<double> steps{0.3, 0.3, 0.3, 0.6, 0.3, 0.3, 0.3};
+  for (std::size_t i = 1; i < ordered.size(); ++i) {
+    EXPECT_NEAR((ordered[i].target - ordered[i - 1].target).norm(), steps[i - 1], 1e-9) << i;
+  }
+}
+
+TEST(ScanViewsTest, AListIsVisitedNearestFirst) {
+  ScanViewSettings views;
+  views.targets = {Eigen::Vector3d(0.0, 1.0, 1.0), Eigen::Vector3d(0.0, -1.0, 1.0), Eigen::Vector3d(0.0, 0.1, 1.0),
+                   Eigen::Vector3d(0.0, -0.5, 1.0)};
+  const std::vector<ScanView> ordered =
+      orderScanViews(views, Eigen::Isometry3d::Identity(), Eigen::Vector3d(-0.55, -0.45, 1.0));
+  ASSERT_EQ(ordered.size(), 4U);
+  const std::vector<double> ys{-0.5, -1.0, 0.1, 1.0};
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_NEAR(ordered[i].target.y(), ys[i], 1e-12) << i;
+}
+
+TEST(ArmSkillsTest, ScanLooksAtEachViewAfterTheJointViewpointsAndSkipsTheUnreachable) {
+  ArmConfig config = graspConfig();
+  ScanViewSettings views;
+  views.standoff_m = 0.5;
+  views.targets = {Eigen::Vector3d(-0.1, -0.06, 1.45), Eigen::Vector3d(2.5, 2.5, 1.0), Eigen::Vector3d(-0.1, -0.4, 1.25)};
+  config.scan_views = views;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const SkillOutcome outcome = rig.skills.run(ArmTask{21, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_EQ(rig.observations.size(), 4U) << outcome.reason;  // 2 joint viewpoints + 2 reachable views
+  EXPECT_NE(outcome.reason.find("4/5 viewpoints"), std::string::npos) << outcome.reason;
+  // The far target is skipped with its reason, the others were still looked at.
+  EXPECT_NE(outcome.reason.find("looking at (2.500, 2.500, 1.000)"), std::string::npos) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("no IK solution"), std::string::npos) << outcome.reason;
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_LT((rig.observations[i].frame.joints - rig.config.scan_viewpoints[i]).cwiseAbs().maxCoeff(), 0.02);
+  }
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  for (std::size_t i = 2; i < 4; ++i) {
+    const ViewpointObservation& v = rig.observations[i];
+    EXPECT_TRUE(v.at_viewpoint);
+    // Captured at rest where the camera looks at one of the targets from the standoff (the arm
+    // stops within the arrival tolerance, a few mm at the camera).
+    double best = 1.0;
+    for (const Eigen::Vector3d& t : {views.targets[0], views.targets[2]}) {
+      const auto [off, along] = offAxis(v.frame.world_T_camera, t);
+      if (std::abs(along - 0.5) < 0.02) best = std::min(best, off);
+    }
+    EXPECT_LT(best, 0.02) << i;
+    EXPECT_LT((v.viewpoint_position - poses.worldTTcp(v.frame.joints).translation()).norm(), 1e-9);
+  }
+  EXPECT_EQ(rig.driver.trajectories.size(), 4U);
+}
+
+TEST(ArmSkillsTest, ShippedOrchardScanReachesEveryViewFromTheStartPose) {
+  // The grid was chosen from the arm's geometry; this holds it to it: every view has a
+  // collision-free IK solution and a checked move from the one before, the Search arm standing
+  // at its start, as on sim/scenes/orchard_row.yaml.
+  const std::filesystem::path root(COHARVEST_SOURCE_DIR);
+  ArmConfig config = loadArmConfig(root / "deploy" / "config" / "grasp_arm_orchard_row.yaml");
+  applyScene(config, root / "sim" / "scenes" / "orchard_row.yaml");
+  ASSERT_TRUE(config.scan_views.has_value());
+  Rig rig(config);
+  rig.driver.other = OtherArmReading{0.0, deg(101.2, -87.0, 88.2, -181.2, -11.2, 90.0), {}};
+  const SkillOutcome outcome = rig.skills.run(ArmTask{31, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  const std::size_t total = config.scan_viewpoints.size() + config.scan_views->targets.size();
+  EXPECT_EQ(rig.observations.size(), total) << outcome.reason;
+  EXPECT_EQ(outcome.reason.find("skipped"), std::string::npos) << outcome.reason;
+  std::cout << "orchard scan: " << outcome.reason << ", " << rig.driver.now() << " s of fake time\n"
+            << rig.skills.motionTimings() << "\n";
 }
 
 TEST(ArmSkillsTest, ScanWithConfirmationLeavesOutAnAppleSeenFromOneViewpointOnly) {

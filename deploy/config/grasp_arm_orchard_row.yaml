@@ -1,0 +1,92 @@
+# coharvest_arm --role grasp on a full fruit-wall tree (sim/scenes/orchard_row.yaml): the same
+# arm as grasp_arm.yaml (coharvest_launch picks this file for orchard_row.yaml), whose four hand-picked viewpoints saw a fifth of the reachable apples
+# there, with a scan that covers the wall the arm can pick from. Not for paper_two_apples: any
+# view off its start pose sees apple B round its leaf cluster, and that scene wants B found by
+# the Search arm only. `--scene FILE` replaces base pose and initial joints, as there.
+role: grasp
+driver: sim                      # the simulator over DDS (coharvest_sim); the only driver so far
+urdf: models/ur5/ur5.urdf
+camera_intrinsics: third_party_configs/realsense/d435_color_640x480.yaml
+base_xyz: [-0.60, -0.36, 1.0]    # m, world: the controller's Base frame (the scene's arms.grasp.base_xyz)
+base_rpy_deg: [0, 0, 0]
+initial_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
+
+detector:
+  model: models/yolo/apple.cfg   # weights beside it (apple.weights); found via the data path
+  confidence: 0.25
+  nms: 0.45
+  threads: 1                     # leaves the other core to the control thread and DDS
+  max_range_m: 1.5               # fruit beyond this (the backdrop rows) is out of reach anyway
+  min_observation_score: 0.3     # a 0.25 box behind the fruit wall became a red node no one could pick
+
+# The scan routine: the start pose (also the escape of last resort from an invalid start), then
+# a grid of places on the fruit wall, each seen square-on. Chosen from the arm's geometry, not from
+# one seed's apples:
+# - the tree: trunk at x = 0, wall along y (wall_flatness 0.7: branches within ~35 deg of the
+#   row), branches 0.45-0.95 m, the lowest at 0.6 m, so fruit hangs from ~0.5 m up; the apples
+#   the arm can reach lie on its side of the trunk, x -0.45..0.1;
+# - the arm: Base at (-0.60, -0.36, 1.0), shoulder 1.09 m up, the UR5's 0.85 m reach: IK puts the
+#   camera, facing +x upright, anywhere in y -1.0..0.3, z 0.5..1.8 at x -0.6/-0.7 (coharvest ik
+#   --frame camera_color_optical_frame), but not within ~0.1 m of y = -0.36 at shoulder height
+#   (the camera meets the pedestal's base link), nor at the -y top corner (the wrist sits 85 mm
+#   on the camera's -y side: at x = -0.65, y -1.0 at z 1.59 is out of reach);
+# - the camera at x = -0.57 (standoff 0.42 from targets at x = -0.15), 3 cm nearer the tree than at
+#   the start pose: 8 cm further back (standoff 0.50) the elbow folds so far that the nearest IK
+#   solutions put the forearm on the wrist, the arm swung its base round by 130 deg to other
+#   solutions, and on seed 12 it ended in a self-contact it could not escape;
+# - the D435's 69 x 42 deg colour view is 0.58 x 0.32 m at 0.42 m, the middle of the picking
+#   depth (x = -0.15). Columns 0.5 m and rows 0.27 m apart overlap by 14 % and 17 % there, by 20 %
+#   at x = -0.12, and still meet at x = -0.21, covering y -1.29..0.29 and z 0.54..1.66 at x = -0.15.
+# 12 views, all reachable without collision from the start pose (control_arm_skills_test checks
+# it); the scan sweeps them as a serpentine from the corner nearest the arm (~15 s in all).
+scan_viewpoints_deg:
+  - [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
+scan_views:
+  standoff_m: 0.42                 # camera to target, m (see above)
+  look_from: [-1.0, 0.0, 0.0]      # from the targets towards the camera: the camera faces +x
+  targets: {x: -0.15, y: [-1.0, 0.0, 3], z: [0.70, 1.50, 4]}
+
+# Over the bin (sim scene: centre [-0.75, -0.85, 0.15], rim at 0.3 m): cup pointing down, TCP
+# at (-0.73, -0.89, 0.82) m world (coharvest fk --frame tcp), clear of self-collision.
+bin_q_deg: [65.0, -50.0, 115.0, -155.0, -90.0, 0.0]
+# PLACE releases with the TCP here (world, m), the tool as it was at the pick: the held apple's
+# centre is ~4.5 cm ahead of the TCP along the tool, so this puts it over the bin's centre
+# (the scenes' bin: centre [-0.34, -0.72, 0.15], rim at 0.3 m) 0.9 m above the rim. A short turn
+# of the shoulder from either apple; bin_q_deg is used only without this field.
+bin_drop_xyz: [-0.385, -0.72, 1.20]
+
+motion:
+  velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits
+  acceleration_rad_s2: 3.0
+  rest_velocity_rad_s: 0.02
+  arrival_tolerance_rad: 0.02
+  settle_timeout_s: 5.0
+  frame_timeout_s: 5.0
+  planner_iterations: 5000
+  link_padding_m: 0.004          # the scene's start pose has the camera within 5 mm of the wrist
+
+grasp:
+  target_gate_m: 0.08            # a detection farther than this from the commanded apple is another one
+  standoff_m: 0.08               # pre-grasp distance from the apple surface (re-localized from there)
+  contact_offset_m: -0.005       # 5 mm into the located surface: the sim seals within 12 mm of the true one, and B is located ~1.5 cm off
+  pull_back_m: 0.15              # breaks the stem (20 N in the scenes)
+  retreat_m: 0.15
+  servo_iterations: 1            # the depth fix moves < 1 cm between looks; more looks cost ~0.5 s each
+  servo_converged_m: 0.005
+  grip_timeout_s: 2.0
+  seal_search_m: 0.03             # no seal at the contact pose: creep up to 3 cm along the approach (pinhole range errors)
+
+heartbeat_hz: 4
+status_hz: 2
+
+# The tree's wood (branches, trunk) from the arm's still frames, as obstacles of every motion:
+# pixels of bark colour with depth, outside the detected apples, fused into voxels that the
+# collision checker's octree holds. Leaves are left out (the cup pushes through them).
+wood_map:
+  enabled: true
+  voxel_m: 0.02                  # voxel and octree leaf edge
+  max_range_m: 1.2               # farther readings are out of reach (and the next row)
+  # The approached apple's stem and the branch it hangs on (~9 cm from its centre, nearer once
+  # voxelized) are no obstacles to its approach: at 0.06 m most contact poses on orchard_row
+  # seed 12 were refused ("gripper_link touches the tree"; 1 of 20 picked, 3 at 0.10).
+  target_clearance_m: 0.10

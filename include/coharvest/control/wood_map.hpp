@@ -1,0 +1,115 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "coharvest/core/d435_camera_model.hpp"
+#include "coharvest/core/robot_model.hpp"
+#include "coharvest/perception/detection.hpp"
+#include "coharvest/planning/joint_space_planner.hpp"
+#include "coharvest/planning/occupancy_map.hpp"
+
+namespace coharvest::control {
+
+/// Which sRGB pixels are bark, by hue, saturation and value (HSV of the 8-bit image, H in
+/// degrees). Bark, real or simulated, is a dull brown-grey of moderate brightness: its hue lies
+/// in the orange-brown band with red the largest channel; leaves are green-dominant (hue beyond
+/// the band), apples are saturated reds and yellows, the arms and posts are near-grey, the sky
+/// is bright. The defaults were measured on rendered orchard frames (see wood_map.cpp).
+struct WoodColourRule {
+  double min_hue_deg = 5.0;    ///< R >= G >= B and hue within [min, max]: orange-brown
+  double max_hue_deg = 48.0;
+  double min_saturation = 0.12;  ///< below: grey (the arms, posts, overcast highlights)
+  double max_saturation = 0.50;  ///< above: fruit, the orange bin
+  double min_value = 0.06;       ///< below: too dark to tell a colour
+  double max_value = 0.62;       ///< above: sunlit fruit, the sky, highlights
+  /// Bark in the crown's shadow is so dark that sensor noise scrambles its hue: at or below this
+  /// value a pixel counts as wood when red is its largest channel (green not dominant, as in any
+  /// shadowed leaf) and it is not saturated. 0 turns this off.
+  double dark_value = 0.16;
+
+  /// Throws std::invalid_argument naming the field and the valid range.
+  void validate() const;
+  [[nodiscard]] bool isWood(std::uint8_t b, std::uint8_t g, std::uint8_t r) const;
+};
+
+struct WoodMapConfig {
+  double voxel_size_m = 0.02;   ///< edge of a voxel (and of the FCL octree's leaves), m
+  double min_depth_m = 0.2;     ///< nearer readings are below the D435's MinZ
+  double max_depth_m = 1.2;     ///< farther ones are out of the Grasp arm's reach (and the next row)
+  /// Each detected apple's box grows by this fraction of its width (height) on every side before
+  /// its pixels are left out: a box hugs the visible fruit, the stem and the shadowed rim sit
+  /// just outside it.
+  double apple_box_growth = 0.1;
+  /// Voxels within this distance (m) of the apple being approached are not obstacles for that
+  /// approach: its stem and the branch it hangs on are right there, and the cup must reach it.
+  double target_clearance_m = 0.06;
+  int pixel_stride = 2;          ///< every n-th pixel in u and v (2: 1/4 of a 640x480 frame)
+  /// A voxel enters the map only when one frame puts at least this many wood readings in it.
+  int min_frame_hits = 3;
+  std::size_t max_voxels = 200'000;
+  WoodColourRule colour;
+
+  /// Throws std::invalid_argument naming the field and the valid range.
+  void validate() const;
+};
+
+/// What one frame added.
+struct WoodInsertion {
+  std::size_t wood_pixels = 0;      ///< sampled pixels of wood colour with a depth in range
+  std::size_t apple_pixels = 0;     ///< of those, left out for lying in a (grown) apple box
+  std::size_t new_voxels = 0;
+};
+
+/// The tree's wood as the Grasp arm's still frames have measured it: an OccupancyMap holding
+/// only wood-coloured pixels with a depth in range, outside every detected apple. Leaves are
+/// left out on purpose: the cup pushes through foliage, and a map of every leaf would leave no
+/// free approach (the seed paper's arm pushes through them too). Plain values in and out.
+class WoodMap {
+ public:
+  /// Throws std::invalid_argument for an invalid config.
+  explicit WoodMap(WoodMapConfig config = {});
+
+  [[nodiscard]] const WoodMapConfig& config() const { return config_; }
+
+  /// Fuses one still frame: `bgr` CV_8UC3 and `depth_mm` CV_16UC1 (mm along the optical axis,
+  /// 0 = none), both intrinsics-sized; `world_T_camera` the optical frame at capture; `apples`
+  /// the frame's detections. Throws std::invalid_argument when the images and the intrinsics
+  /// disagree.
+  WoodInsertion insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics,
+                            const Eigen::Isometry3d& world_T_camera, const std::vector<perception::PixelBox>& apples);
+
+  /// Removes the voxels that the arm's links at `q` (the model's collision shapes, each grown
+  /// by `margin_m`) overlap: where the arm stands is not wood (a reading there was a leaf it
+  /// pushed aside, or noise), and the planner must be able to leave the pose it is in.
+  /// Returns the number of voxels removed.
+  std::size_t carveArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
+                       double margin_m);
+
+  /// Appends the voxel centres, less those within config().target_clearance_m of
+  /// `clear_around` (when given), to `obstacles` at the map's resolution (see
+  /// planning::OccupancyMap::addTo). Returns the number appended.
+  std::size_t addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around) const;
+
+  [[nodiscard]] std::size_t size() const { return map_.size(); }
+  [[nodiscard]] bool empty() const { return map_.empty(); }
+  /// Changes whenever the set of voxels does: rebuild the checker's octree only when it moved.
+  [[nodiscard]] std::uint64_t revision() const { return revision_; }
+  [[nodiscard]] bool occupied(const Eigen::Vector3d& world) const { return map_.occupied(world); }
+  [[nodiscard]] const planning::OccupancyMap& map() const { return map_; }
+
+ private:
+  WoodMapConfig config_;
+  planning::OccupancyMap map_;
+  std::uint64_t revision_ = 0;
+};
+
+/// The 8-bit mask (255 = wood colour) of a CV_8UC3 image under `rule`: for tools and tests.
+[[nodiscard]] cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule);
+
+}  // namespace coharvest::control

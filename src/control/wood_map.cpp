@@ -1,0 +1,242 @@
+#include "coharvest/control/wood_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+
+namespace coharvest::control {
+namespace {
+
+/// Voxel indices are packed 21 bits per axis: +-2^20 voxels of 2 cm is +-20 km.
+constexpr double kIndexLimit = 1048576.0;
+
+std::string fieldError(std::string_view field, double value, std::string_view range) {
+  std::ostringstream out;
+  out << field << " = " << value << " is invalid: it must be " << range;
+  return out.str();
+}
+
+void requireIn(std::string_view field, double value, double low, double high) {
+  if (!(value >= low && value <= high)) {
+    std::ostringstream range;
+    range << "in [" << low << ", " << high << "]";
+    throw std::invalid_argument(fieldError(field, value, range.str()));
+  }
+}
+
+planning::OccupancyMapConfig occupancyConfig(const WoodMapConfig& config) {
+  config.validate();
+  planning::OccupancyMapConfig c;
+  c.voxel_size_m = config.voxel_size_m;
+  c.max_voxels = config.max_voxels;
+  c.min_depth_m = config.min_depth_m;
+  c.max_depth_m = config.max_depth_m;
+  c.pixel_stride = config.pixel_stride;
+  return c;
+}
+
+/// `p` (world) lies inside `shape` placed at `world_T_link`, the shape grown by `margin`.
+bool insideShape(const core::CollisionShape& shape, const Eigen::Isometry3d& world_T_shape, const Eigen::Vector3d& p,
+                 double margin) {
+  const Eigen::Vector3d local = world_T_shape.inverse(Eigen::Isometry) * p;
+  switch (shape.type) {
+    case core::CollisionShape::Type::kBox:
+      return (local.cwiseAbs() - (0.5 * shape.size + Eigen::Vector3d::Constant(margin))).maxCoeff() <= 0.0;
+    case core::CollisionShape::Type::kCylinder:
+      return std::hypot(local.x(), local.y()) <= shape.size.x() + margin &&
+             std::abs(local.z()) <= 0.5 * shape.size.y() + margin;
+    case core::CollisionShape::Type::kSphere:
+      return local.norm() <= shape.size.x() + margin;
+  }
+  return false;
+}
+
+}  // namespace
+
+void WoodColourRule::validate() const {
+  requireIn("WoodColourRule.min_hue_deg", min_hue_deg, 0.0, 60.0);
+  requireIn("WoodColourRule.max_hue_deg", max_hue_deg, min_hue_deg, 60.0);
+  requireIn("WoodColourRule.min_saturation", min_saturation, 0.0, 1.0);
+  requireIn("WoodColourRule.max_saturation", max_saturation, min_saturation, 1.0);
+  requireIn("WoodColourRule.min_value", min_value, 0.0, 1.0);
+  requireIn("WoodColourRule.max_value", max_value, min_value, 1.0);
+  requireIn("WoodColourRule.dark_value", dark_value, 0.0, max_value);
+}
+
+bool WoodColourRule::isWood(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
+  // Hue in [0, 60] degrees is exactly "red largest, then green, then blue": leaves (green
+  // largest) and anything bluish fall out before any division.
+  const int top = std::max({r, g, b});
+  if (top / 255.0 <= dark_value && r == top && top > 0 && top / 255.0 >= min_value) {
+    return static_cast<double>(r - std::min(g, b)) / r <= max_saturation;
+  }
+  if (!(r >= g && g >= b)) return false;
+  const double value = r / 255.0;
+  if (value < min_value || value > max_value || r == 0) return false;
+  const double chroma = static_cast<double>(r - b);
+  const double saturation = chroma / r;
+  if (saturation < min_saturation || saturation > max_saturation) return false;
+  const double hue = chroma > 0.0 ? 60.0 * (g - b) / chroma : 0.0;
+  return hue >= min_hue_deg && hue <= max_hue_deg;
+}
+
+void WoodMapConfig::validate() const {
+  requireIn("WoodMapConfig.voxel_size_m", voxel_size_m, 0.005, 0.2);
+  requireIn("WoodMapConfig.min_depth_m", min_depth_m, 0.0, 10.0);
+  requireIn("WoodMapConfig.max_depth_m", max_depth_m, min_depth_m, 10.0);
+  requireIn("WoodMapConfig.apple_box_growth", apple_box_growth, 0.0, 2.0);
+  requireIn("WoodMapConfig.target_clearance_m", target_clearance_m, 0.0, 0.5);
+  if (pixel_stride < 1 || pixel_stride > 64) {
+    throw std::invalid_argument(fieldError("WoodMapConfig.pixel_stride", pixel_stride, "in [1, 64]"));
+  }
+  if (min_frame_hits < 1 || min_frame_hits > 1000) {
+    throw std::invalid_argument(fieldError("WoodMapConfig.min_frame_hits", min_frame_hits, "in [1, 1000]"));
+  }
+  if (max_voxels < 1) throw std::invalid_argument(fieldError("WoodMapConfig.max_voxels", 0, "at least 1"));
+  colour.validate();
+}
+
+WoodMap::WoodMap(WoodMapConfig config) : config_(config), map_(occupancyConfig(config)) {}
+
+WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, const core::CameraIntrinsics& k,
+                                   const Eigen::Isometry3d& world_T_camera,
+                                   const std::vector<perception::PixelBox>& apples) {
+  if (bgr.type() != CV_8UC3 || depth_mm.type() != CV_16UC1 || bgr.cols != k.width || bgr.rows != k.height ||
+      depth_mm.cols != k.width || depth_mm.rows != k.height || !(k.fx > 0.0 && k.fy > 0.0)) {
+    throw std::invalid_argument("WoodMap::insertFrame: the colour image (" + std::to_string(bgr.cols) + "x" +
+                                std::to_string(bgr.rows) + ", type " + std::to_string(bgr.type()) +
+                                ") and the depth image (" + std::to_string(depth_mm.cols) + "x" +
+                                std::to_string(depth_mm.rows) + ", type " + std::to_string(depth_mm.type()) +
+                                ") must be CV_8UC3 and CV_16UC1 of the intrinsics' " + std::to_string(k.width) + "x" +
+                                std::to_string(k.height));
+  }
+  std::vector<perception::PixelBox> grown;
+  grown.reserve(apples.size());
+  for (const perception::PixelBox& box : apples) {
+    const double gx = config_.apple_box_growth * box.width();
+    const double gy = config_.apple_box_growth * box.height();
+    grown.push_back({box.x1 - gx, box.y1 - gy, box.x2 + gx, box.y2 + gy});
+  }
+  WoodInsertion out;
+  const std::size_t before = map_.size();
+  // Readings per voxel in this frame: a wood surface gives a voxel tens of them, a stray pixel
+  // of the right colour (a leaf's sunlit edge, a shadowed midrib) one or two.
+  std::unordered_map<std::uint64_t, int> hits;
+  const int stride = config_.pixel_stride;
+  for (int v = 0; v < k.height; v += stride) {
+    const auto* colour = bgr.ptr<std::uint8_t>(v);
+    const auto* depth = depth_mm.ptr<std::uint16_t>(v);
+    for (int u = 0; u < k.width; u += stride) {
+      if (depth[u] == 0) continue;
+      const double z = 0.001 * depth[u];
+      if (z < config_.min_depth_m || z > config_.max_depth_m) continue;
+      const std::uint8_t* px = colour + 3 * u;
+      if (!config_.colour.isWood(px[0], px[1], px[2])) continue;
+      ++out.wood_pixels;
+      // Box coordinates put pixel u's centre at u + 0.5 (perception::PixelBox).
+      const double x = u + 0.5;
+      const double y = v + 0.5;
+      const bool in_apple = std::any_of(grown.begin(), grown.end(), [&](const perception::PixelBox& b) {
+        return x >= b.x1 && x < b.x2 && y >= b.y1 && y < b.y2;
+      });
+      if (in_apple) {
+        ++out.apple_pixels;
+        continue;
+      }
+      const Eigen::Vector3d world =
+          world_T_camera * Eigen::Vector3d((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
+      const Eigen::Vector3d index = (world / config_.voxel_size_m).array().floor();
+      if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit) continue;
+      const std::uint64_t key = (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |
+                                (static_cast<std::uint64_t>(index.y() + kIndexLimit) << 21U) |
+                                static_cast<std::uint64_t>(index.z() + kIndexLimit);
+      ++hits[key];
+    }
+  }
+  for (const auto& [key, count] : hits) {
+    if (count < config_.min_frame_hits) continue;
+    const auto axis = [&](unsigned shift) {
+      return (static_cast<double>((key >> shift) & 0x1FFFFFU) - kIndexLimit + 0.5) * config_.voxel_size_m;
+    };
+    map_.insertPoint(Eigen::Vector3d(axis(42U), axis(21U), axis(0U)));
+  }
+  out.new_voxels = map_.size() - before;
+  if (out.new_voxels > 0) ++revision_;
+  return out;
+}
+
+std::size_t WoodMap::carveArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                              const Eigen::VectorXd& q, double margin_m) {
+  if (map_.empty()) return 0;
+  struct Placed {
+    const core::CollisionShape* shape;
+    Eigen::Isometry3d world_T_shape;
+    double reach;  ///< bounding radius about the shape's origin, margin included
+  };
+  std::vector<Placed> placed;
+  const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+  for (std::size_t i = 0; i < model.links().size(); ++i) {
+    for (const core::CollisionShape& shape : model.links()[i].collisions) {
+      double reach = 0.0;
+      switch (shape.type) {
+        case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
+        case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
+        case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
+      }
+      placed.push_back({&shape, world_T_root * poses[i] * shape.origin, reach + margin_m});
+    }
+  }
+  const std::vector<Eigen::Vector3d> centres = map_.voxelCentres();
+  std::vector<Eigen::Vector3d> kept;
+  kept.reserve(centres.size());
+  for (const Eigen::Vector3d& c : centres) {
+    const bool inside = std::any_of(placed.begin(), placed.end(), [&](const Placed& p) {
+      return (c - p.world_T_shape.translation()).norm() <= p.reach &&
+             insideShape(*p.shape, p.world_T_shape, c, margin_m);
+    });
+    if (!inside) kept.push_back(c);
+  }
+  const std::size_t removed = centres.size() - kept.size();
+  if (removed == 0) return 0;
+  // OccupancyMap has no erase: rebuild it from the voxels kept (rare: only when the arm stands
+  // where a reading was).
+  map_.clear();
+  for (const Eigen::Vector3d& c : kept) map_.insertPoint(c);
+  ++revision_;
+  return removed;
+}
+
+std::size_t WoodMap::addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around) const {
+  if (!obstacles.occupied_points.empty() && obstacles.octree_resolution_m != config_.voxel_size_m) {
+    throw std::invalid_argument("WoodMap::addTo: the obstacles already hold points at octree resolution " +
+                                std::to_string(obstacles.octree_resolution_m) + " m, not the map's " +
+                                std::to_string(config_.voxel_size_m) + " m");
+  }
+  obstacles.octree_resolution_m = config_.voxel_size_m;
+  std::size_t added = 0;
+  for (const Eigen::Vector3d& c : map_.voxelCentres()) {
+    if (clear_around && (c - *clear_around).norm() <= config_.target_clearance_m) continue;
+    obstacles.occupied_points.push_back(c);
+    ++added;
+  }
+  return added;
+}
+
+cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule) {
+  if (bgr.type() != CV_8UC3) throw std::invalid_argument("woodColourMask: the image must be CV_8UC3 (bgr8)");
+  cv::Mat mask(bgr.rows, bgr.cols, CV_8UC1, cv::Scalar(0));
+  for (int v = 0; v < bgr.rows; ++v) {
+    const auto* px = bgr.ptr<std::uint8_t>(v);
+    auto* out = mask.ptr<std::uint8_t>(v);
+    for (int u = 0; u < bgr.cols; ++u) {
+      if (rule.isWood(px[3 * u], px[3 * u + 1], px[3 * u + 2])) out[u] = 255;
+    }
+  }
+  return mask;
+}
+
+}  // namespace coharvest::control

@@ -1,0 +1,206 @@
+#include "coharvest/control/wood_map.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "coharvest/core/resource_paths.hpp"
+
+namespace coharvest::control {
+namespace {
+
+using ::testing::HasSubstr;
+
+// sRGB colours as the simulator renders them: bark (linear albedo 0.10, 0.075, 0.055), a leaf's
+// upper side, a red apple.
+const cv::Vec3b kBark(66, 77, 89);  // b, g, r
+const cv::Vec3b kLeaf(44, 101, 60);
+const cv::Vec3b kApple(30, 40, 180);
+
+core::CameraIntrinsics intrinsics() {
+  core::CameraIntrinsics k;
+  k.width = 640;
+  k.height = 480;
+  k.fx = 600.0;
+  k.fy = 600.0;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  return k;
+}
+
+/// Green leaves at 0.8 m everywhere, a vertical brown bar (columns 300-339) at 0.6 m, a red apple
+/// (a disc of radius 40 px round (200, 240)) at 0.5 m, and a bark-coloured stem just above the
+/// apple, outside its tight box but inside the box grown by 10 %.
+struct SyntheticFrame {
+  cv::Mat bgr{480, 640, CV_8UC3, cv::Scalar(kLeaf[0], kLeaf[1], kLeaf[2])};
+  cv::Mat depth{480, 640, CV_16UC1, cv::Scalar(800)};
+  perception::PixelBox apple_box{160.0, 200.0, 240.0, 280.0};
+  double bar_depth_m = 0.6;
+
+  explicit SyntheticFrame(std::uint16_t bar_mm = 600) {
+    bar_depth_m = 0.001 * bar_mm;
+    bgr.colRange(300, 340).setTo(cv::Scalar(kBark[0], kBark[1], kBark[2]));
+    depth.colRange(300, 340).setTo(cv::Scalar(bar_mm));
+    cv::Mat disc(480, 640, CV_8UC1, cv::Scalar(0));
+    for (int v = 200; v < 280; ++v) {
+      for (int u = 160; u < 240; ++u) {
+        if ((u - 200) * (u - 200) + (v - 240) * (v - 240) <= 40 * 40) {
+          bgr.at<cv::Vec3b>(v, u) = kApple;
+          depth.at<std::uint16_t>(v, u) = 500;
+        }
+      }
+    }
+    bgr(cv::Rect(196, 193, 8, 7)).setTo(cv::Scalar(kBark[0], kBark[1], kBark[2]));
+    depth(cv::Rect(196, 193, 8, 7)).setTo(cv::Scalar(500));
+  }
+};
+
+TEST(WoodColourRule, TellsBarkFromLeavesFruitArmsAndSky) {
+  const WoodColourRule rule;
+  const auto wood = [&](int r, int g, int b) {
+    return rule.isWood(static_cast<std::uint8_t>(b), static_cast<std::uint8_t>(g), static_cast<std::uint8_t>(r));
+  };
+  EXPECT_TRUE(wood(89, 77, 66));    // sim bark, lit
+  EXPECT_TRUE(wood(120, 98, 80));   // brown bark in sun
+  EXPECT_TRUE(wood(25, 22, 18));    // bark in the crown's shadow
+  EXPECT_FALSE(wood(60, 101, 44));  // leaf, upper side
+  EXPECT_FALSE(wood(93, 121, 84));  // leaf, underside
+  EXPECT_FALSE(wood(15, 25, 12));   // leaf in shadow
+  EXPECT_FALSE(wood(180, 40, 30));  // red apple
+  EXPECT_FALSE(wood(203, 173, 72)); // red-yellow apple
+  EXPECT_FALSE(wood(150, 170, 60)); // yellow-green apple
+  EXPECT_FALSE(wood(180, 182, 186));  // the arms' grey
+  EXPECT_FALSE(wood(200, 220, 250));  // sky
+  EXPECT_FALSE(wood(2, 2, 2));        // black: no colour to tell
+
+  const cv::Mat mask = woodColourMask(SyntheticFrame().bgr, rule);
+  EXPECT_EQ(mask.at<std::uint8_t>(100, 320), 255);
+  EXPECT_EQ(mask.at<std::uint8_t>(100, 100), 0);
+  EXPECT_EQ(mask.at<std::uint8_t>(240, 200), 0);
+}
+
+TEST(WoodMap, InsertsOnlyTheBarsVoxels) {
+  WoodMap map;
+  const SyntheticFrame f;
+  const WoodInsertion added = map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  ASSERT_GT(added.new_voxels, 10U);
+  EXPECT_EQ(added.new_voxels, map.size());
+  EXPECT_GT(added.apple_pixels, 0U);  // the stem inside the grown box
+  // The bar spans x = (300 - 319.5) / 600 * 0.6 .. (339 - 319.5) / 600 * 0.6 at z = 0.6.
+  const double x_low = (300 - 319.5) / 600.0 * f.bar_depth_m;
+  const double x_high = (339 - 319.5) / 600.0 * f.bar_depth_m;
+  for (const Eigen::Vector3d& c : map.map().voxelCentres()) {
+    EXPECT_NEAR(c.z(), f.bar_depth_m, 0.02) << c.transpose();
+    EXPECT_GE(c.x(), x_low - 0.02) << c.transpose();
+    EXPECT_LE(c.x(), x_high + 0.02) << c.transpose();
+  }
+  EXPECT_TRUE(map.occupied(Eigen::Vector3d(0.0, 0.0, 0.6)));
+  EXPECT_FALSE(map.occupied(Eigen::Vector3d(-0.2, 0.0, 0.8)));  // leaves
+  EXPECT_FALSE(map.occupied(Eigen::Vector3d(-0.12, 0.0, 0.5)));  // the apple
+
+  // Without the apple's box its stem is taken for wood: the box is what keeps it out.
+  WoodMap unboxed;
+  (void)unboxed.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {});
+  const Eigen::Vector3d stem((200 - 319.5) / 600.0 * 0.5, (196 - 239.5) / 600.0 * 0.5, 0.5);
+  EXPECT_TRUE(unboxed.occupied(stem));
+  EXPECT_FALSE(map.occupied(stem));
+  EXPECT_GT(unboxed.size(), map.size());
+}
+
+TEST(WoodMap, AStrayWoodColouredPixelMakesNoVoxel) {
+  // One bark-coloured pixel among the leaves (a sunlit leaf edge): one reading, not a surface.
+  SyntheticFrame f;
+  f.bgr.at<cv::Vec3b>(100, 100) = kBark;
+  const Eigen::Vector3d stray((100 - 319.5) / 600.0 * 0.8, (100 - 239.5) / 600.0 * 0.8, 0.8);
+  WoodMap map;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  EXPECT_FALSE(map.occupied(stray));
+  EXPECT_TRUE(map.occupied(Eigen::Vector3d(0.0, 0.0, 0.6)));
+  WoodMapConfig every_reading;
+  every_reading.min_frame_hits = 1;
+  WoodMap credulous(every_reading);
+  (void)credulous.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  EXPECT_TRUE(credulous.occupied(stray));
+}
+
+TEST(WoodMap, MovesTheFrameIntoTheWorldAndKeepsRangeLimits) {
+  Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
+  world_T_camera.translation() = Eigen::Vector3d(1.0, 2.0, 3.0);
+  WoodMap map;
+  const SyntheticFrame f;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), world_T_camera, {f.apple_box});
+  EXPECT_TRUE(map.occupied(Eigen::Vector3d(1.0, 2.0, 3.6)));
+  EXPECT_FALSE(map.occupied(Eigen::Vector3d(0.0, 0.0, 0.6)));
+
+  WoodMap out_of_range;
+  const SyntheticFrame far(1500);  // beyond max_depth_m = 1.2
+  const WoodInsertion added =
+      out_of_range.insertFrame(far.bgr, far.depth, intrinsics(), Eigen::Isometry3d::Identity(), {far.apple_box});
+  EXPECT_EQ(out_of_range.size(), 0U);
+  EXPECT_EQ(added.new_voxels, 0U);
+  EXPECT_EQ(out_of_range.revision(), 0U);
+}
+
+TEST(WoodMap, TheApproachedApplesSurroundingsAreNoObstacle) {
+  WoodMap map;
+  const SyntheticFrame f;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  const Eigen::Vector3d target(0.0, 0.0, 0.6);  // an apple hanging on the bar
+  planning::WorldObstacles all;
+  planning::WorldObstacles cleared;
+  EXPECT_EQ(map.addTo(all, std::nullopt), map.size());
+  const std::size_t kept = map.addTo(cleared, target);
+  EXPECT_LT(kept, map.size());
+  EXPECT_GT(kept, 0U);
+  EXPECT_EQ(cleared.occupied_points.size(), kept);
+  EXPECT_DOUBLE_EQ(cleared.octree_resolution_m, map.config().voxel_size_m);
+  bool near_in_all = false;
+  for (const Eigen::Vector3d& p : all.occupied_points) near_in_all = near_in_all || (p - target).norm() < 0.06;
+  EXPECT_TRUE(near_in_all);
+  for (const Eigen::Vector3d& p : cleared.occupied_points) EXPECT_GT((p - target).norm(), 0.06) << p.transpose();
+}
+
+TEST(WoodMap, CarvingRemovesOnlyWhatTheArmOverlaps) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  WoodMap map;
+  const SyntheticFrame f;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  const std::size_t before = map.size();
+  const std::uint64_t revision = map.revision();
+  // The arm upright with its root on the bar near the bar's lower end: its base and shoulder
+  // stand where some of the bar's voxels are, the rest of it rises clear of the bar.
+  const Eigen::Vector3d on_root(0.0, 0.2, 0.6);
+  const Eigen::Vector3d far(0.0, -0.2, 0.6);
+  ASSERT_TRUE(map.occupied(on_root));
+  ASSERT_TRUE(map.occupied(far));
+  Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+  world_T_root.translation() = on_root;
+  Eigen::VectorXd q(6);
+  q << 0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0;
+  const std::size_t removed = map.carveArm(model, world_T_root, q, 0.02);
+  EXPECT_GT(removed, 0U);
+  EXPECT_LT(removed, before);
+  EXPECT_EQ(map.size(), before - removed);
+  EXPECT_NE(map.revision(), revision);
+  EXPECT_FALSE(map.occupied(on_root));
+  EXPECT_TRUE(map.occupied(far));
+  EXPECT_EQ(map.carveArm(model, world_T_root, q, 0.02), 0U);  // nothing left there
+}
+
+TEST(WoodMap, BadInputIsRefusedNamingIt) {
+  WoodMapConfig config;
+  config.voxel_size_m = 0.0;
+  EXPECT_THAT([&] { (void)WoodMap(config); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("WoodMapConfig.voxel_size_m = 0 is invalid")));
+  config = {};
+  config.colour.max_saturation = 0.05;  // below min_saturation
+  EXPECT_THAT([&] { (void)WoodMap(config); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("WoodColourRule.max_saturation")));
+  WoodMap map;
+  const SyntheticFrame f;
+  const cv::Mat small(10, 10, CV_8UC3);
+  EXPECT_THAT([&] { (void)map.insertFrame(small, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {}); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("must be CV_8UC3 and CV_16UC1")));
+}
+
+}  // namespace
+}  // namespace coharvest::control
