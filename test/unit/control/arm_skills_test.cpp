@@ -16,13 +16,8 @@ namespace {
 using testing::FakeArmDriver;
 using testing::FakeFramePerception;
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
-
-core::JointVector6 deg(double a, double b, double c, double d, double e, double f) {
-  core::JointVector6 q;
-  q << a, b, c, d, e, f;
-  return q * kDeg;
-}
+using testing::deg;
+using testing::kDeg;
 
 // The Grasp arm of sim/scenes/paper_two_apples.yaml and its apple A.
 const Eigen::Vector3d kAppleA(-0.22, -0.15, 1.40);

@@ -12,13 +12,8 @@ namespace {
 using testing::FakeArmDriver;
 using testing::FakeFramePerception;
 
-constexpr double kDeg = 3.14159265358979323846 / 180.0;
-
-core::JointVector6 deg(double a, double b, double c, double d, double e, double f) {
-  core::JointVector6 q;
-  q << a, b, c, d, e, f;
-  return q * kDeg;
-}
+using testing::deg;
+using testing::kDeg;
 
 /// Every frame shows bark filling the view `wall_mm` in front of the camera (a trunk right
 /// before the cup).

@@ -16,6 +16,15 @@
 
 namespace coharvest::control::testing {
 
+inline constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+/// Joint vector from degrees (the configs' unit).
+inline core::JointVector6 deg(double a, double b, double c, double d, double e, double f) {
+  core::JointVector6 q;
+  q << a, b, c, d, e, f;
+  return q * kDeg;
+}
+
 class FakeArmDriver : public ArmDriver {
  public:
   explicit FakeArmDriver(const core::JointVector6& q0) : q_(q0) {}
