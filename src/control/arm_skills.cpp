@@ -21,6 +21,19 @@ constexpr double kPi = 3.14159265358979323846;
 /// rest or arrival check needs and cheap on a 2-core machine.
 constexpr double kPollS = 0.02;
 
+/// Waits until the gripper reports `holding` (a seal, or a release), polling the driver: true when
+/// it did within `timeout_s`, false when not, nullopt when an abort came first.
+std::optional<bool> waitForGripper(ArmDriver& driver, const std::atomic<bool>& abort, bool holding, double timeout_s) {
+  const double deadline = driver.now() + timeout_s;
+  while (true) {
+    if (abort.load()) return std::nullopt;
+    const auto g = driver.gripper();
+    if (g && g->holding == holding) return true;
+    if (driver.now() >= deadline) return false;
+    driver.waitFor(kPollS);
+  }
+}
+
 std::string fmt(const Eigen::Vector3d& p) {
   std::ostringstream s;
   s.precision(3);
@@ -880,17 +893,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   if (touch.aborted) return aborted(touch.reason);
   if (!touch.ok) return fail(touch.reason);
   driver_.setVacuum(true);
-  auto sealWithin = [&](double timeout_s) -> std::optional<bool> {
-    const double deadline = driver_.now() + timeout_s;
-    while (driver_.now() < deadline) {
-      if (abort_.load()) return std::nullopt;
-      const auto g = driver_.gripper();
-      if (g && g->holding) return true;
-      driver_.waitFor(kPollS);
-    }
-    return false;
-  };
-  std::optional<bool> sealed = sealWithin(config_.grasp.grip_timeout_s);
+  std::optional<bool> sealed = waitForGripper(driver_, abort_, true, config_.grasp.grip_timeout_s);
   // Feeling for the skin: the range of an apple placed by the pinhole model alone is centimetres
   // off, the direction much less; a vacuum cup seals once it touches, so creep along the axis.
   std::string crept;
@@ -902,7 +905,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     if (!step.ok) break;
     contact = deeper;
     crept = ", " + std::to_string(static_cast<int>(std::lround(advanced * 100.0))) + " cm past the located surface";
-    sealed = sealWithin(std::min(0.5, config_.grasp.grip_timeout_s));
+    sealed = waitForGripper(driver_, abort_, true, std::min(0.5, config_.grasp.grip_timeout_s));
   }
   if (!sealed) return aborted("approach: aborted while sealing");
   const bool holding = *sealed;
@@ -969,15 +972,9 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   if (to_bin.aborted) return aborted(to_bin.reason);
   if (!to_bin.ok) return fail(to_bin.reason);
   driver_.setVacuum(false);
-  const double deadline = driver_.now() + config_.grasp.grip_timeout_s;
-  bool released = false;
-  while (!released && driver_.now() < deadline) {
-    if (abort_.load()) return aborted("place: aborted while releasing");
-    const auto g = driver_.gripper();
-    released = g && !g->holding;
-    if (!released) driver_.waitFor(kPollS);
-  }
-  if (!released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
+  const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
+  if (!released) return aborted("place: aborted while releasing");
+  if (!*released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
                              " s after the vacuum was switched off");
   // The coordinator expects the arm back at the node it left.
   const Motion back = moveToJoints(left, "back from the bin");
@@ -1041,20 +1038,19 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
       continue;
     }
     const CameraFrame& f = **frame;
+    const Eigen::Isometry3d world_T_camera = poses_.worldTCamera(f.joints);
+    const Eigen::Isometry3d camera_T_world = world_T_camera.inverse(Eigen::Isometry);
+    const Eigen::Vector3d green = camera_T_world * task.green_positions[candidate.green_index];
+    const Eigen::Vector3d blue = camera_T_world * task.apple_position;
+    const double radius = positioning.config().node_radius_m;
     cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
-    const Eigen::Vector3d blue_camera = poses_.worldTCamera(f.joints).inverse(Eigen::Isometry) * task.apple_position;
-    (void)fillTargetAppleHoles(filled, f.intrinsics, blue_camera, positioning.config().node_radius_m);
+    (void)fillTargetAppleHoles(filled, f.intrinsics, blue, radius);
     planning::DepthImage depth;
     depth.width = filled.cols;
     depth.height = filled.rows;
     depth.data.assign(filled.begin<std::uint16_t>(), filled.end<std::uint16_t>());
-    const Eigen::Isometry3d world_T_camera = poses_.worldTCamera(f.joints);
-    const Eigen::Isometry3d camera_T_world = world_T_camera.inverse(Eigen::Isometry);
     const planning::InImageRrtConnect planner(f.intrinsics, depth);
-    const Eigen::Vector3d green = camera_T_world * task.green_positions[candidate.green_index];
-    const Eigen::Vector3d blue = camera_T_world * task.apple_position;
     // The apple itself is occupied in the depth image: aim just in front of its visible surface.
-    const double radius = positioning.config().node_radius_m;
     const Eigen::Vector3d goal = blue - blue.normalized() * (radius + planner.config().clearance_m + 0.01);
     Eigen::Vector3d start = green;
     const double to_goal = (goal - green).norm();
