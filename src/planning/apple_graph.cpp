@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <queue>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 namespace coharvest::planning {
 namespace {
@@ -32,6 +32,222 @@ void requireNonNegative(double value, std::string_view field) {
 }
 
 constexpr double kMaxAppleDiameterM = 0.3;
+
+constexpr double kUnreached = std::numeric_limits<double>::infinity();
+
+/// What Dijkstra keeps per node, side by side: one relaxation touches one cache line, not three.
+struct NodeState {
+  double distance;
+  NodeId previous;              ///< meaningful only where distance is finite
+  std::uint32_t heap_position;  ///< meaningful only while the node is open
+};
+
+/// Dijkstra's open set: an indexed 4-ary min-heap with decrease-key. Each node sits in it at
+/// most once (no stale entries to pop and skip), and four children per level halve the depth
+/// of a binary heap while a node's children share a cache line. Ordered by (distance, id): the
+/// smaller id first among equal distances, the order the lazy std::priority_queue of
+/// (distance, id) pairs it replaces settled nodes in, so equal-length routes resolve as before.
+class OpenSet {
+ public:
+  struct Entry {
+    double key;
+    NodeId node;
+  };
+
+  void reset(NodeState* states) {
+    heap_.clear();
+    states_ = states;
+  }
+  [[nodiscard]] bool empty() const { return heap_.empty(); }
+
+  void push(NodeId node, double key) {
+    heap_.push_back({key, node});
+    siftUp(heap_.size() - 1, {key, node});
+  }
+  /// `node` must be in the heap, and `key` no larger than its current one.
+  void decrease(NodeId node, double key) { siftUp(states_[node].heap_position, {key, node}); }
+
+  Entry pop() {
+    const Entry top = heap_.front();
+    const Entry last = heap_.back();
+    heap_.pop_back();
+    if (!heap_.empty()) {
+      siftDown(last);
+    }
+    return top;
+  }
+
+ private:
+  static constexpr std::size_t kArity = 4;
+
+  static bool before(const Entry& a, const Entry& b) { return a.key < b.key || (a.key == b.key && a.node < b.node); }
+
+  void place(std::size_t at, const Entry& entry) {
+    heap_[at] = entry;
+    states_[entry.node].heap_position = static_cast<std::uint32_t>(at);
+  }
+
+  void siftUp(std::size_t at, const Entry& entry) {
+    while (at > 0) {
+      const std::size_t parent = (at - 1) / kArity;
+      if (!before(entry, heap_[parent])) {
+        break;
+      }
+      place(at, heap_[parent]);
+      at = parent;
+    }
+    place(at, entry);
+  }
+
+  void siftDown(const Entry& entry) {
+    const std::size_t size = heap_.size();
+    std::size_t at = 0;
+    while (true) {
+      const std::size_t first = at * kArity + 1;
+      if (first >= size) {
+        break;
+      }
+      const std::size_t end = std::min(first + kArity, size);
+      std::size_t best = first;
+      for (std::size_t child = first + 1; child < end; ++child) {
+        if (before(heap_[child], heap_[best])) {
+          best = child;
+        }
+      }
+      if (!before(heap_[best], entry)) {
+        break;
+      }
+      place(at, heap_[best]);
+      at = best;
+    }
+    place(at, entry);
+  }
+
+  std::vector<Entry> heap_;
+  NodeState* states_ = nullptr;
+};
+
+/// Dijkstra's open set when edge lengths are of one scale (a lattice of scan waypoints): Dial's
+/// buckets of width at most half the shortest edge, kept in a ring. Everything in the lowest
+/// bucket is final, as a path through any other open node is at least one shortest edge longer;
+/// so the lowest bucket is settled in insertion order with no heap at all, and relaxations
+/// from it only ever land in later buckets. Distances are those of any Dijkstra (each is the
+/// least sum over settled neighbours, whatever order they settle in); only which of two
+/// exactly equal routes wins may differ from the heap. Improvements push a fresh entry and
+/// the stale one is skipped when popped: a node's latest entry is the only one whose key
+/// equals its distance.
+class BucketRing {
+ public:
+  struct Entry {
+    double key;
+    NodeId node;
+  };
+
+  void reset(double width, std::size_t ring) {
+    for (std::size_t i = 0; i < std::min(ring_, buckets_.size()); ++i) {
+      buckets_[i].clear();  // an early exit leaves entries behind
+    }
+    if (buckets_.size() < ring) {
+      buckets_.resize(ring);
+    }
+    width_ = width;
+    ring_ = ring;
+    current_ = 0;
+    cursor_ = 0;
+    open_ = 0;
+  }
+  [[nodiscard]] bool empty() const { return open_ == 0; }
+  void push(NodeId node, double key) {
+    buckets_[static_cast<std::size_t>(static_cast<std::uint64_t>(key / width_) % ring_)].push_back({key, node});
+    ++open_;
+  }
+  Entry pop() {
+    std::vector<Entry>* bucket = &buckets_[current_ % ring_];
+    while (cursor_ == bucket->size()) {
+      bucket->clear();
+      cursor_ = 0;
+      ++current_;
+      bucket = &buckets_[current_ % ring_];
+    }
+    --open_;
+    return (*bucket)[cursor_++];
+  }
+
+ private:
+  std::vector<std::vector<Entry>> buckets_;
+  double width_ = 1.0;
+  std::size_t ring_ = 0;
+  std::uint64_t current_ = 0;
+  std::size_t cursor_ = 0;
+  std::size_t open_ = 0;
+};
+
+/// Buckets pay when the longest edge spans few of them; beyond this many the ring would be
+/// mostly empty buckets to step over, and the heap is the better open set.
+constexpr double kMaxBucketsPerEdge = 4096.0;
+
+/// Per-thread buffers, so that repeated queries allocate nothing and concurrent const queries
+/// on one graph (or on different graphs) never share them.
+struct DijkstraScratch {
+  std::vector<NodeState> states;
+  OpenSet open;
+  BucketRing buckets;
+
+  void reset(std::size_t node_count) {
+    states.assign(node_count, NodeState{kUnreached, kNoNode, 0});
+    open.reset(states.data());
+  }
+};
+
+/// Settles nodes from `start` until `goal` is settled or nothing is left open; leaves each
+/// reached node's distance and previous node in `states`. Queue: OpenSet or BucketRing.
+template <typename Queue, typename Arc>
+void settle(Queue& open, NodeState* const states, const std::uint32_t* const offsets, const Arc* const arcs,
+            NodeId rows, NodeId start, NodeId goal) {
+  constexpr bool kLazy = std::is_same_v<Queue, BucketRing>;
+  states[start].distance = 0.0;
+  open.push(start, 0.0);
+  while (!open.empty()) {
+    const auto [cost, current] = open.pop();
+    if constexpr (kLazy) {
+      if (cost != states[current].distance) {
+        continue;  // superseded by a later improvement
+      }
+    }
+    if (current == goal) {
+      return;
+    }
+    if (current >= rows) {
+      continue;  // placed after the index was built, so it has no ConnectivityEdge yet
+    }
+    // Only proven free moves between waypoints: never through a red or blue apple node.
+    const Arc* arc = arcs + offsets[current];
+    const Arc* const last = arcs + offsets[current + 1];
+    for (; arc != last; ++arc) {
+      const double candidate = cost + arc->weight_m;
+      NodeState& next = states[arc->node];
+      if (candidate < next.distance) {
+        // Weights are >= 0, so a node improved here is either new or still open: a settled
+        // one already holds a distance <= cost.
+        [[maybe_unused]] const bool is_new = next.distance == kUnreached;
+        next.distance = candidate;
+        next.previous = current;
+        if constexpr (kLazy) {
+          open.push(arc->node, candidate);
+        } else if (is_new) {
+          open.push(arc->node, candidate);
+        } else {
+          open.decrease(arc->node, candidate);
+        }
+      }
+    }
+  }
+}
+
+DijkstraScratch& dijkstraScratch() {
+  thread_local DijkstraScratch scratch;
+  return scratch;
+}
 
 }  // namespace
 
@@ -181,7 +397,6 @@ NodeId AppleGraph::addNode(GraphNode node) {
   node.id = static_cast<NodeId>(nodes_.size());
   nodes_.push_back(node);
   incident_.emplace_back();
-  connectivity_.emplace_back();
   return node.id;
 }
 
@@ -199,9 +414,47 @@ void AppleGraph::addEdge(EdgeType type, NodeId from, NodeId to) {
   incident_[from].push_back(index);
   incident_[to].push_back(index);
   if (type == EdgeType::kConnectivity) {
-    connectivity_[from].push_back({to, edge.weight_m});
-    connectivity_[to].push_back({from, edge.weight_m});
+    addConnectivity(from, to, edge.weight_m);
   }
+}
+
+void AppleGraph::addConnectivity(NodeId a, NodeId b, double weight_m) {
+  connectivity_links_.push_back({a, b, weight_m});
+  connectivity_index_.invalidate();
+}
+
+const AppleGraph::ConnectivityIndex& AppleGraph::connectivityIndex() const {
+  ConnectivityIndex& index = connectivity_index_;
+  if (index.built_.load(std::memory_order_acquire)) {
+    return index;
+  }
+  const std::lock_guard<std::mutex> lock(index.build_mutex_);
+  if (index.built_.load(std::memory_order_relaxed)) {
+    return index;  // another const caller built it while this one waited
+  }
+  const std::size_t count = nodes_.size();
+  index.offsets_.assign(count + 1, 0);
+  for (const ConnectivityLink& link : connectivity_links_) {
+    ++index.offsets_[link.a + 1];
+    ++index.offsets_[link.b + 1];
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    index.offsets_[i + 1] += index.offsets_[i];
+  }
+  index.arcs_.resize(index.offsets_[count]);
+  std::vector<std::uint32_t> cursor(index.offsets_.begin(), index.offsets_.end() - 1);
+  index.min_weight_m_ = connectivity_links_.empty() ? 0.0 : std::numeric_limits<double>::infinity();
+  index.max_weight_m_ = 0.0;
+  index.total_weight_m_ = 0.0;
+  for (const ConnectivityLink& link : connectivity_links_) {
+    index.arcs_[cursor[link.a]++] = {link.b, link.weight_m};
+    index.arcs_[cursor[link.b]++] = {link.a, link.weight_m};
+    index.min_weight_m_ = std::min(index.min_weight_m_, link.weight_m);
+    index.max_weight_m_ = std::max(index.max_weight_m_, link.weight_m);
+    index.total_weight_m_ += link.weight_m;
+  }
+  index.built_.store(true, std::memory_order_release);
+  return index;
 }
 
 NodeId AppleGraph::findNearest(const Eigen::Vector3d& location, double radius,
@@ -359,8 +612,7 @@ void AppleGraph::markVerifiedEmpty(NodeId apple, NodeId reached_from) {
     if (edge.type == EdgeType::kVisibility && edge.to == apple) {
       if (reached_from == kNoNode || reached_from == edge.from) {
         edge.type = EdgeType::kConnectivity;
-        connectivity_[edge.from].push_back({apple, edge.weight_m});
-        connectivity_[apple].push_back({edge.from, edge.weight_m});
+        addConnectivity(edge.from, apple, edge.weight_m);
         return;
       }
       // Approached from elsewhere: the old view line was never travelled, so it is dropped.
@@ -370,8 +622,7 @@ void AppleGraph::markVerifiedEmpty(NodeId apple, NodeId reached_from) {
       edge.from = reached_from;
       edge.weight_m = (nodes_[reached_from].location - node.location).norm();
       incident_[reached_from].push_back(index);
-      connectivity_[reached_from].push_back({apple, edge.weight_m});
-      connectivity_[apple].push_back({reached_from, edge.weight_m});
+      addConnectivity(reached_from, apple, edge.weight_m);
       return;
     }
   }
@@ -436,15 +687,21 @@ std::vector<bool> AppleGraph::graspArmComponent() const {
   if (grasp_arm_node_ == kNoNode) {
     return reached;
   }
+  const ConnectivityIndex& index = connectivityIndex();
+  const std::vector<std::uint32_t>& offsets = index.offsets();
+  const std::vector<Arc>& arcs = index.arcs();
   std::vector<NodeId> stack{grasp_arm_node_};
   reached[grasp_arm_node_] = true;
   while (!stack.empty()) {
     const NodeId current = stack.back();
     stack.pop_back();
-    for (const Neighbour& neighbour : connectivity_[current]) {
-      if (!reached[neighbour.node]) {
-        reached[neighbour.node] = true;
-        stack.push_back(neighbour.node);
+    if (current >= index.nodeCount()) {
+      continue;
+    }
+    for (std::uint32_t i = offsets[current]; i < offsets[current + 1]; ++i) {
+      if (!reached[arcs[i].node]) {
+        reached[arcs[i].node] = true;
+        stack.push_back(arcs[i].node);
       }
     }
   }
@@ -518,44 +775,34 @@ GraphPath AppleGraph::shortestPath(NodeId target) const {
     return path;
   }
 
-  const double infinity = std::numeric_limits<double>::infinity();
-  std::vector<double> distance(nodes_.size(), infinity);
-  std::vector<NodeId> previous(nodes_.size(), kNoNode);
-  using Entry = std::pair<double, NodeId>;
-  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> open;
-  distance[grasp_arm_node_] = 0.0;
-  open.emplace(0.0, grasp_arm_node_);
-  while (!open.empty()) {
-    const auto [cost, current] = open.top();
-    open.pop();
-    if (cost > distance[current]) {
-      continue;
-    }
-    if (current == entry) {
-      break;
-    }
-    // Only proven free moves between waypoints: never through a red or blue apple node.
-    for (const Neighbour& neighbour : connectivity_[current]) {
-      const double candidate = cost + neighbour.weight_m;
-      if (candidate < distance[neighbour.node]) {
-        distance[neighbour.node] = candidate;
-        previous[neighbour.node] = current;
-        open.emplace(candidate, neighbour.node);
-      }
-    }
+  const ConnectivityIndex& index = connectivityIndex();
+  const std::vector<std::uint32_t>& offsets = index.offsets();
+  const std::vector<Arc>& arcs = index.arcs();
+  const NodeId rows = static_cast<NodeId>(index.nodeCount());
+  DijkstraScratch& scratch = dijkstraScratch();
+  scratch.reset(nodes_.size());
+  NodeState* const states = scratch.states.data();
+  const double width = index.minWeight() / 2.0;
+  // The ring must hold every bucket the longest edge can reach, and bucket numbers must stay
+  // exact integers in a double: otherwise (or with a zero-length edge) the heap does it.
+  if (width > 0.0 && index.maxWeight() / width <= kMaxBucketsPerEdge && index.totalWeight() / width < 0x1p52) {
+    scratch.buckets.reset(width, static_cast<std::size_t>(index.maxWeight() / width) + 3);
+    settle(scratch.buckets, states, offsets.data(), arcs.data(), rows, grasp_arm_node_, entry);
+  } else {
+    settle(scratch.open, states, offsets.data(), arcs.data(), rows, grasp_arm_node_, entry);
   }
-  if (distance[entry] == infinity) {
+  if (states[entry].distance == kUnreached) {
     path.status = PathStatus::kUnreachable;
     return path;
   }
-  for (NodeId at = entry; at != kNoNode; at = previous[at]) {
+  for (NodeId at = entry; at != kNoNode; at = states[at].previous) {
     path.nodes.push_back(at);
   }
   std::reverse(path.nodes.begin(), path.nodes.end());
   if (entry != target) {
     path.nodes.push_back(target);
   }
-  path.length_m = distance[entry] + last_hop;
+  path.length_m = states[entry].distance + last_hop;
   path.status = PathStatus::kFound;
   return path;
 }
@@ -587,7 +834,6 @@ AppleGraph AppleGraph::fromParts(WorkspacePredicate workspace, AppleGraphConfig 
     }
     graph.nodes_.push_back(node);
     graph.incident_.emplace_back();
-    graph.connectivity_.emplace_back();
   }
   std::vector<int> visibility_count(nodes.size(), 0);
   for (std::size_t i = 0; i < edges.size(); ++i) {

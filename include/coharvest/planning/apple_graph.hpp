@@ -1,8 +1,10 @@
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -247,19 +249,78 @@ class AppleGraph {
   /// Repoints (or adds) the VisibilityEdge of red node `apple` to green node `viewpoint`.
   void setVisibility(NodeId apple, NodeId viewpoint);
   [[nodiscard]] std::vector<bool> graspArmComponent() const;
+  void addConnectivity(NodeId a, NodeId b, double weight_m);
+
+  /// ConnectivityEdges only, as (neighbour, weight) arcs in compressed sparse rows: what Dijkstra
+  /// walks, contiguous so that a query streams through memory and touches no edge it cannot use.
+  struct Arc {
+    NodeId node;
+    double weight_m;
+  };
+  /// Derived from connectivity_links_ on the first const query after a change: rebuilding per
+  /// mutation would make fromParts quadratic and every graspArmMoved O(E). Concurrent const
+  /// queries may race to build it, hence the mutex and the acquire/release flag; a mutation
+  /// only runs with exclusive access (the usual const/non-const contract), so it just clears
+  /// the flag. Copies and moves start unbuilt, which keeps AppleGraph copyable and movable.
+  class ConnectivityIndex {
+   public:
+    ConnectivityIndex() = default;
+    ConnectivityIndex(const ConnectivityIndex& /*other*/) {}
+    ConnectivityIndex(ConnectivityIndex&& /*other*/) noexcept {}
+    ConnectivityIndex& operator=(const ConnectivityIndex& other) {
+      if (this != &other) {
+        invalidate();
+      }
+      return *this;
+    }
+    ConnectivityIndex& operator=(ConnectivityIndex&& other) noexcept {
+      if (this != &other) {
+        invalidate();
+      }
+      return *this;
+    }
+    ~ConnectivityIndex() = default;
+
+    void invalidate() { built_.store(false, std::memory_order_release); }
+    /// Rows for nodes [0, nodeCount()); a node added after the build has no ConnectivityEdge
+    /// (adding one invalidates the index), so its row is empty.
+    [[nodiscard]] std::size_t nodeCount() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
+    [[nodiscard]] const std::vector<std::uint32_t>& offsets() const { return offsets_; }
+    [[nodiscard]] const std::vector<Arc>& arcs() const { return arcs_; }
+    /// Shortest and longest ConnectivityEdge, and all of them end to end (no path is longer).
+    [[nodiscard]] double minWeight() const { return min_weight_m_; }
+    [[nodiscard]] double maxWeight() const { return max_weight_m_; }
+    [[nodiscard]] double totalWeight() const { return total_weight_m_; }
+
+   private:
+    friend class AppleGraph;
+    std::atomic<bool> built_{false};
+    std::mutex build_mutex_;
+    std::vector<std::uint32_t> offsets_;
+    std::vector<Arc> arcs_;
+    double min_weight_m_ = 0.0;
+    double max_weight_m_ = 0.0;
+    double total_weight_m_ = 0.0;
+  };
+  /// Builds the index if a mutation made it stale; safe from concurrent const calls.
+  [[nodiscard]] const ConnectivityIndex& connectivityIndex() const;
 
   WorkspacePredicate workspace_;
   AppleGraphConfig config_;
   std::vector<GraphNode> nodes_;
   std::vector<GraphEdge> edges_;
   std::vector<std::vector<std::uint32_t>> incident_;
-  /// ConnectivityEdges only, as (neighbour, weight) beside each node: what Dijkstra walks,
-  /// kept contiguous so that a query touches no edge it cannot use.
-  struct Neighbour {
-    NodeId node;
+  /// Every ConnectivityEdge in the order it became one (a verified-empty conversion appends
+  /// when it happens, not at the edge's index): the index rebuilds each node's row in this
+  /// order, so a row, and so a query's choice between equal-length routes, never depends on
+  /// when the index happened to be rebuilt.
+  struct ConnectivityLink {
+    NodeId a;
+    NodeId b;
     double weight_m;
   };
-  std::vector<std::vector<Neighbour>> connectivity_;
+  std::vector<ConnectivityLink> connectivity_links_;
+  mutable ConnectivityIndex connectivity_index_;
   NodeId grasp_arm_node_ = kNoNode;
 };
 

@@ -1,6 +1,9 @@
 #include "coharvest/planning/apple_graph.hpp"
 
+#include <algorithm>
+#include <random>
 #include <stdexcept>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -362,6 +365,245 @@ TEST(AppleGraph, DijkstraBeforeTheGraspArmIsPlacedAndForUnknownIds) {
   EXPECT_EQ(graph.shortestPath(blue).status, PathStatus::kNoGraspArmNode);
   EXPECT_THAT(messageOf([&] { static_cast<void>(graph.shortestPath(7)); }),
               HasSubstr("node id 7 does not exist (valid: 0..0)"));
+}
+
+TEST(AppleGraph, DijkstraSeesEveryMutationMadeAfterAnEarlierQuery) {
+  AppleGraph graph(unitBall());
+  // A square walked a -> b -> c -> d: from d the only way back to a is all the way round.
+  const NodeId a = graph.graspArmMoved({0.0, 0.0, 0.0}, 0.0).node;
+  const NodeId b = graph.graspArmMoved({0.3, 0.0, 0.0}, 1.0).node;
+  const NodeId c = graph.graspArmMoved({0.3, 0.3, 0.0}, 2.0).node;
+  const NodeId d = graph.graspArmMoved({0.0, 0.3, 0.0}, 3.0).node;
+  EXPECT_THAT(graph.shortestPath(a).nodes, ElementsAre(d, c, b, a));
+
+  // Closing the square adds edge d-a: the next query must take it, not the cached long way.
+  graph.graspArmMoved({0.0, 0.0, 0.0}, 4.0);
+  ASSERT_EQ(graph.graspArmNode(), a);
+  const GraphPath closed = graph.shortestPath(d);
+  EXPECT_THAT(closed.nodes, ElementsAre(a, d));
+  EXPECT_NEAR(closed.length_m, 0.3, 1e-12);
+
+  // A node added after a query (no connectivity yet), then converted to a waypoint.
+  const NodeId apple = graph.integrateObservation(seen(ObservingArm::kGraspArm, {-0.2, 0.0, 0.0})).node;
+  EXPECT_THAT(graph.shortestPath(apple).nodes, ElementsAre(a, apple));
+  graph.markVerifiedEmpty(apple);
+  const GraphPath through_empty = graph.shortestPath(apple);
+  ASSERT_EQ(through_empty.status, PathStatus::kFound);
+  EXPECT_EQ(through_empty.final_hop, FinalHop::kConnectivity);
+  EXPECT_THAT(through_empty.nodes, ElementsAre(a, apple));
+  graph.graspArmMoved({-0.2, 0.0, 0.0}, 5.0);  // the arm now stands on the converted node
+  EXPECT_THAT(graph.shortestPath(c).nodes, ElementsAre(apple, a, b, c));
+
+  // A proposed path's waypoints, added after all those queries, are walkable at once.
+  const NodeId blue = graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.0, -0.5, 0.0})).node;
+  EXPECT_EQ(graph.shortestPath(blue).status, PathStatus::kUnreachable);
+  const ProposalResult proposal = graph.connectProposedPath(a, blue, {{0.0, -0.2, 0.0}, {0.0, -0.4, 0.0}}, 6.0);
+  ASSERT_EQ(proposal.status, ProposalStatus::kConnected) << proposal.reason;
+  const GraphPath to_blue = graph.shortestPath(blue);
+  ASSERT_EQ(to_blue.status, PathStatus::kFound);
+  EXPECT_THAT(to_blue.nodes, ElementsAre(apple, a, proposal.waypoints[0], proposal.waypoints[1], blue));
+  EXPECT_NEAR(to_blue.length_m, 0.2 + 0.4 + 0.1, 1e-12);
+}
+
+TEST(AppleGraph, ACopyAnswersForItsOwnEdgesAfterEitherIsChanged) {
+  AppleGraph original(unitBall());
+  const NodeId a = original.graspArmMoved({0.0, 0.0, 0.0}, 0.0).node;
+  const NodeId b = original.graspArmMoved({0.3, 0.0, 0.0}, 1.0).node;
+  const NodeId c = original.graspArmMoved({0.3, 0.3, 0.0}, 2.0).node;
+  ASSERT_EQ(original.shortestPath(a).nodes.size(), 3u);  // c, b, a: builds the original's index
+  AppleGraph copy = original;
+  copy.graspArmMoved({0.0, 0.0, 0.0}, 3.0);  // the copy gains edge c-a and stands at a
+  EXPECT_THAT(copy.shortestPath(c).nodes, ElementsAre(a, c));
+  EXPECT_THAT(original.shortestPath(a).nodes, ElementsAre(c, b, a));
+  original = copy;
+  EXPECT_THAT(original.shortestPath(c).nodes, ElementsAre(a, c));
+}
+
+// Plain O(n^2) Dijkstra over GraphEdge lists, written from the definition: the distance of
+// every node from `start` through ConnectivityEdges only.
+std::vector<double> ReferenceDijkstra(const AppleGraph& graph, NodeId start) {
+  const double infinity = std::numeric_limits<double>::infinity();
+  std::vector<double> distance(graph.nodeCount(), infinity);
+  std::vector<bool> settled(graph.nodeCount(), false);
+  distance[start] = 0.0;
+  while (true) {
+    NodeId best = kNoNode;
+    for (NodeId id = 0; id < graph.nodeCount(); ++id) {
+      if (!settled[id] && distance[id] < infinity && (best == kNoNode || distance[id] < distance[best])) {
+        best = id;
+      }
+    }
+    if (best == kNoNode) {
+      return distance;
+    }
+    settled[best] = true;
+    for (const GraphEdge& edge : graph.edges()) {
+      if (edge.type != EdgeType::kConnectivity || (edge.from != best && edge.to != best)) {
+        continue;
+      }
+      const NodeId other = edge.from == best ? edge.to : edge.from;
+      distance[other] = std::min(distance[other], distance[best] + edge.weight_m);
+    }
+  }
+}
+
+// Random waypoints joined to random near neighbours, red apples seen from random waypoints,
+// blue apples with and without a proposed approach. `twin` adds a waypoint 10 um from another:
+// an edge that short makes the shortest path fall back from distance buckets to the heap.
+AppleGraph randomGraph(std::uint32_t seed, bool twin) {
+  std::mt19937 random(seed);
+  std::uniform_real_distribution<double> coordinate(-0.5, 0.5);
+  std::uniform_int_distribution<int> kind(0, 9);
+  const int count = 300;
+  std::vector<GraphNode> nodes;
+  std::vector<NodeId> green;
+  for (int i = 0; i < count; ++i) {
+    GraphNode node;
+    node.id = static_cast<NodeId>(i);
+    node.location = {coordinate(random), coordinate(random), coordinate(random)};
+    if (twin && i == 1) {
+      node.location = nodes[0].location + Eigen::Vector3d(1e-5, 0.0, 0.0);
+    }
+    const int k = kind(random);
+    if (i > 1 && k == 0) {
+      node.type = NodeType::kApple;
+      node.colour = NodeColour::kRed;
+    } else if (i > 1 && k == 1) {
+      node.type = NodeType::kApple;
+      node.colour = NodeColour::kBlue;
+    } else {
+      green.push_back(node.id);
+    }
+    nodes.push_back(node);
+  }
+  std::vector<GraphEdge> edges;
+  std::vector<std::pair<NodeId, NodeId>> joined;
+  const auto join = [&](EdgeType type, NodeId from, NodeId to) {
+    const std::pair<NodeId, NodeId> key{std::min(from, to), std::max(from, to)};
+    if (from == to || std::find(joined.begin(), joined.end(), key) != joined.end()) {
+      return;
+    }
+    joined.push_back(key);
+    GraphEdge edge;
+    edge.type = type;
+    edge.from = from;
+    edge.to = to;
+    edges.push_back(edge);
+  };
+  if (twin) {
+    join(EdgeType::kConnectivity, 0, 1);
+  }
+  std::uniform_int_distribution<std::size_t> pick(0, green.size() - 1);
+  for (const NodeId from : green) {
+    // Joined to the nearest of a few random waypoints: short edges of one scale, as on scans.
+    for (int e = 0; e < 2; ++e) {
+      NodeId best = kNoNode;
+      for (int tries = 0; tries < 12; ++tries) {
+        const NodeId to = green[pick(random)];
+        if (to != from && (best == kNoNode || (nodes[to].location - nodes[from].location).norm() <
+                                                   (nodes[best].location - nodes[from].location).norm())) {
+          best = to;
+        }
+      }
+      join(EdgeType::kConnectivity, from, best);
+    }
+  }
+  for (GraphNode& node : nodes) {
+    if (node.colour == NodeColour::kRed) {
+      join(EdgeType::kVisibility, green[pick(random)], node.id);
+    } else if (node.colour == NodeColour::kBlue && node.id % 2 == 0) {
+      node.proposed_approach = green[pick(random)];
+    }
+  }
+  return AppleGraph::fromParts([](const Eigen::Vector3d&) { return true; }, {}, std::move(nodes), edges, green[0]);
+}
+
+// The green node a target is entered from and the length of that last hop, per the semantics.
+std::pair<NodeId, double> entryOf(const AppleGraph& graph, NodeId target) {
+  const GraphNode& goal = graph.node(target);
+  if (goal.colour == NodeColour::kGreen) {
+    return {target, 0.0};
+  }
+  if (goal.colour == NodeColour::kBlue) {
+    if (goal.proposed_approach == kNoNode) {
+      return {kNoNode, 0.0};
+    }
+    return {goal.proposed_approach, (graph.node(goal.proposed_approach).location - goal.location).norm()};
+  }
+  for (const GraphEdge& edge : graph.edges()) {
+    if (edge.type == EdgeType::kVisibility && edge.to == target) {
+      return {edge.from, edge.weight_m};
+    }
+  }
+  return {kNoNode, 0.0};
+}
+
+TEST(AppleGraph, DijkstraLengthsMatchAReferenceDijkstraOnRandomGraphs) {
+  for (const bool twin : {false, true}) {
+    for (const std::uint32_t seed : {1u, 2u, 3u, 4u}) {
+      SCOPED_TRACE("seed " + std::to_string(seed) + (twin ? " with a 10 um edge" : ""));
+      const AppleGraph graph = randomGraph(seed, twin);
+      const std::vector<double> reference = ReferenceDijkstra(graph, graph.graspArmNode());
+      int found = 0;
+      for (NodeId target = 0; target < graph.nodeCount(); ++target) {
+        const auto [entry, last_hop] = entryOf(graph, target);
+        const GraphPath path = graph.shortestPath(target);
+        if (entry == kNoNode || reference[entry] == std::numeric_limits<double>::infinity()) {
+          EXPECT_EQ(path.status, PathStatus::kUnreachable) << "target " << target;
+          continue;
+        }
+        ++found;
+        ASSERT_EQ(path.status, PathStatus::kFound) << "target " << target;
+        EXPECT_EQ(path.length_m, reference[entry] + last_hop) << "target " << target;
+        // The path itself: from the arm, along ConnectivityEdges between green nodes only.
+        ASSERT_GE(path.nodes.size(), 1u);
+        EXPECT_EQ(path.nodes.front(), graph.graspArmNode());
+        EXPECT_EQ(path.nodes.back(), target);
+        const std::size_t walked = entry == target ? path.nodes.size() : path.nodes.size() - 1;
+        double length = last_hop;
+        for (std::size_t i = 0; i + 1 < walked; ++i) {
+          EXPECT_EQ(graph.node(path.nodes[i + 1]).colour, NodeColour::kGreen);
+          ASSERT_TRUE(graph.hasEdge(EdgeType::kConnectivity, path.nodes[i], path.nodes[i + 1]))
+              << path.nodes[i] << " - " << path.nodes[i + 1];
+          length += (graph.node(path.nodes[i]).location - graph.node(path.nodes[i + 1]).location).norm();
+        }
+        EXPECT_NEAR(path.length_m, length, 1e-9);
+      }
+      EXPECT_GT(found, 50);  // the graph is connected enough for the comparison to mean something
+    }
+  }
+}
+
+TEST(AppleGraph, ConcurrentQueriesOnAFreshlyChangedGraphAgreeWithOneThread) {
+  for (const bool twin : {false, true}) {
+    AppleGraph graph = randomGraph(7, twin);
+    std::vector<GraphPath> expected;
+    for (NodeId target = 0; target < graph.nodeCount(); ++target) {
+      expected.push_back(graph.shortestPath(target));
+    }
+    // A mutation leaves the index unbuilt: the threads below race to build it and to query.
+    graph.graspArmMoved(graph.node(graph.graspArmNode()).location, 1.0);
+    std::vector<std::vector<GraphPath>> seen_by(4);
+    std::vector<std::thread> threads;
+    for (std::size_t t = 0; t < seen_by.size(); ++t) {
+      threads.emplace_back([&graph, &results = seen_by[t]] {
+        for (NodeId target = 0; target < graph.nodeCount(); ++target) {
+          results.push_back(graph.shortestPath(target));
+        }
+      });
+    }
+    for (std::thread& thread : threads) {
+      thread.join();
+    }
+    for (const std::vector<GraphPath>& results : seen_by) {
+      ASSERT_EQ(results.size(), expected.size());
+      for (std::size_t i = 0; i < results.size(); ++i) {
+        EXPECT_EQ(results[i].status, expected[i].status);
+        EXPECT_EQ(results[i].nodes, expected[i].nodes);
+        EXPECT_EQ(results[i].length_m, expected[i].length_m);
+      }
+    }
+  }
 }
 
 TEST(AppleGraph, TheGraspArmSubgraphHoldsItsGreenComponentAndTheRedApplesSeenFromIt) {
