@@ -131,8 +131,67 @@ def export(model: AppleYolo, out_dir: pathlib.Path, name: str = "apple", images_
     return cfg_path, weights_path
 
 
+_DEPLOY_NOTE = "# Deployed input: "
+
+
+def _header_fields(line: str) -> dict[str, str]:
+    return dict(p.split("=", 1) for p in line[2:].split())
+
+
+def set_cfg_input_size(cfg_path: pathlib.Path, input_size: int) -> int:
+    """Rewrites a cfg written by `cfg_text` (a fresh export or a shipped one) to run at `input_size`:
+    [net] width/height and the header, which keeps the size the weights were trained at
+    (`trained_input=`) so the file still says what it is. Returns that trained size.
+
+    The weights need no change: Darknet anchors are in input pixels and OpenCV normalises the boxes by
+    the actual input, so a larger input only shows the apples with more pixels (shared/docs/
+    DETECTOR_NOTES.md). Idempotent; rewriting back to the trained size drops the deployment note."""
+    path = pathlib.Path(cfg_path)
+    ModelConfig(input_size=input_size)  # raises naming the rule (multiple of 32, >= 64)
+    lines = path.read_text().splitlines()
+    header = next((i for i, l in enumerate(lines) if l.startswith("# width_multiple=")), None)
+    if header is None:
+        raise ValueError(f"{path}: not a cfg written by models/training (no '# width_multiple=' line); "
+                         "change [net] width/height by hand")
+    fields = _header_fields(lines[header])
+    trained = int(fields.get("trained_input", fields["input"]))
+    fields["input"] = str(input_size)
+    fields.pop("trained_input", None)
+    if input_size != trained:
+        fields["trained_input"] = str(trained)
+    lines[header] = "# " + " ".join(f"{k}={v}" for k, v in fields.items())
+    lines = [l for l in lines if not l.startswith(_DEPLOY_NOTE)]
+    if input_size != trained:
+        lines.insert(header + 1, f"{_DEPLOY_NOTE}trained at {trained}x{trained}, deployed at {input_size}x{input_size} "
+                                 "(same weights; anchors are in input pixels).")
+    in_net = False
+    seen = set()
+    for i, l in enumerate(lines):
+        s = l.strip()
+        if s.startswith("["):
+            in_net = s == "[net]"
+        elif in_net and s.split("=", 1)[0].strip() in ("width", "height"):
+            key = s.split("=", 1)[0].strip()
+            lines[i] = f"{key}={input_size}"
+            seen.add(key)
+    if seen != {"width", "height"}:
+        raise ValueError(f"{path}: [net] lacks width= or height=")
+    path.write_text("\n".join(lines) + "\n")
+    return trained
+
+
+def cfg_trained_input_size(cfg_path: pathlib.Path) -> int:
+    """The input size the weights of a models/training cfg were trained at (its input if never rewritten)."""
+    for line in pathlib.Path(cfg_path).read_text().splitlines():
+        if line.startswith("# width_multiple="):
+            fields = _header_fields(line.strip())
+            return int(fields.get("trained_input", fields["input"]))
+    raise ValueError(f"{cfg_path}: not a cfg written by models/training (no '# width_multiple=' line)")
+
+
 def parse_cfg_model_config(cfg_path: pathlib.Path) -> ModelConfig:
-    """Recovers the ModelConfig from a cfg written by `cfg_text` (width, heads, input, anchors)."""
+    """Recovers the ModelConfig from a cfg written by `cfg_text` (width, heads, input, anchors). input_size is
+    the size the cfg runs at (after `set_cfg_input_size`, the deployed one)."""
     width = heads = inp = None
     anchors = None
     scale = 1.0
@@ -140,7 +199,7 @@ def parse_cfg_model_config(cfg_path: pathlib.Path) -> ModelConfig:
     for line in pathlib.Path(cfg_path).read_text().splitlines():
         line = line.strip()
         if line.startswith("# width_multiple="):
-            parts = dict(p.split("=") for p in line[2:].split())
+            parts = _header_fields(line)
             width, heads, inp = float(parts["width_multiple"]), int(parts["heads"]), int(parts["input"])
         elif line.startswith("anchors=") and anchors is None:
             nums = [float(v) for v in line.split("=", 1)[1].split(",")]

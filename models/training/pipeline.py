@@ -4,7 +4,10 @@
 
 Run again with the same --out to resume: rendered chunks are kept, training continues from
 models/training/checkpoints/<name of OUT>/last.pt (raise --epochs to train longer). `--ship models/yolo` copies the exported files
-and writes models/yolo/metrics.json. Evaluation runs the exported files through OpenCV's Darknet importer,
+and writes models/yolo/metrics.json. `--deploy-input-size 416` ships the cfg at a 416 input while training stays at
+--input-size (the same weights run at any multiple of 32: Darknet anchors are in input pixels); with
+--eval-only it rewrites OUT/apple.cfg, and `--training-report` carries the training facts of an earlier report
+(e.g. the shipped metrics.json) into the new one. Evaluation runs the exported files through OpenCV's Darknet importer,
 the same path as the C++ detector: on the validation trees (never trained on) and on the real images under
 shared/data/real_eval/add256 (evaluation only).
 """
@@ -24,6 +27,9 @@ from typing import Sequence
 from .render import DEFAULT_SCENE, REPO_ROOT, RenderError, parse_seed_range, render_seeds
 
 DEFAULT_REAL = REPO_ROOT.parent / "shared" / "data" / "real_eval" / "add256"
+# What a training call knows and an --eval-only call does not (see --training-report).
+TRAINING_FACTS = ("command", "epochs", "render_seconds", "train_seconds_this_call", "train_seconds_total", "machine",
+                  "train")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -39,7 +45,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--batch-size", type=int, default=16)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--width", type=float, default=0.25)
-    ap.add_argument("--input-size", type=int, default=320)
+    ap.add_argument("--input-size", type=int, default=320, help="training input size")
+    ap.add_argument("--deploy-input-size", type=int,
+                    help="input size written into the exported/evaluated apple.cfg (default: the training input size; "
+                         "with --eval-only: the cfg's as it is); metrics and GFLOPs are at this size")
     ap.add_argument("--two-heads", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
@@ -50,6 +59,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--stop-after", type=int, help="train at most this many epochs in this call, then evaluate")
     ap.add_argument("--render-only", action="store_true")
     ap.add_argument("--eval-only", action="store_true", help="skip training; evaluate OUT/apple.cfg/.weights")
+    ap.add_argument("--training-report", type=pathlib.Path,
+                    help="with --eval-only: a report (metrics.json) of the run that trained these weights; its training "
+                         "facts (command, epochs, seconds, data) replace this call's, the evaluation is this call's")
     ap.add_argument("--ship", type=pathlib.Path, help="copy apple.cfg/.weights and metrics.json there")
     args = ap.parse_args(argv)
     os.nice(10)  # the CPUs are shared with compilers
@@ -57,6 +69,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     train_seeds = parse_seed_range(args.train_seeds)
     val_seeds = parse_seed_range(args.val_seeds)
     overlap = sorted(set(train_seeds) & set(val_seeds))
+    if args.deploy_input_size is not None and (args.deploy_input_size % 32 or args.deploy_input_size < 64):
+        print(f"pipeline: --deploy-input-size {args.deploy_input_size}: must be a multiple of 32 (the largest stride) "
+              "and at least 64, e.g. 416", file=sys.stderr)
+        return 2
+    if args.training_report is not None and not args.eval_only:
+        print("pipeline: --training-report only goes with --eval-only (a training call writes its own facts)",
+              file=sys.stderr)
+        return 2
+    training_report = None
+    if args.training_report is not None:
+        try:
+            training_report = json.loads(args.training_report.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            print(f"pipeline: --training-report {args.training_report}: cannot read it as JSON: {e}", file=sys.stderr)
+            return 2
+        missing = [k for k in TRAINING_FACTS if k not in training_report and k != "train_seconds_total"]
+        if missing:
+            print(f"pipeline: --training-report {args.training_report}: no field(s) {missing}; give the metrics.json "
+                  "the training run wrote", file=sys.stderr)
+            return 2
     if overlap:
         print(f"pipeline: --train-seeds and --val-seeds share trees {overlap[:10]}: validation must be unseen",
               file=sys.stderr)
@@ -107,12 +139,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         train_s = time.time() - t1
         export(model, args.out, images_seen=cfg.epochs * len(train_samples))
     cfg_path, weights_path = args.out / "apple.cfg", args.out / "apple.weights"
-    from .darknet_export import parse_cfg_model_config
+    from .darknet_export import cfg_trained_input_size, parse_cfg_model_config, set_cfg_input_size
+    if not cfg_path.is_file():
+        print(f"pipeline: {cfg_path} not found (--eval-only evaluates OUT/apple.cfg and apple.weights)", file=sys.stderr)
+        return 2
+    if args.deploy_input_size is not None:
+        try:
+            set_cfg_input_size(cfg_path, args.deploy_input_size)
+        except ValueError as e:
+            print(f"pipeline: --deploy-input-size {args.deploy_input_size}: {e}", file=sys.stderr)
+            return 2
     model_cfg = parse_cfg_model_config(cfg_path)
 
     det = OpenCvDetector(cfg_path, weights_path, model_cfg.input_size, threads=1)
     report: dict = {"command": "python -m models.training.pipeline " + " ".join(sys.argv[1:] if argv is None else argv),
-                    "model": model_cfg.to_dict(), "gflops": count_flops(model_cfg),
+                    "model": model_cfg.to_dict(), "trained_input_size": cfg_trained_input_size(cfg_path),
+                    "gflops": count_flops(model_cfg),
                     "weights_bytes": weights_path.stat().st_size,
                     "train": {"seeds": args.train_seeds, "images": len(train_samples), "apples": n_train_boxes},
                     "val": {"seeds": args.val_seeds, "images": len(val_samples), "apples": n_val_boxes},
@@ -122,6 +164,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if hist_file.is_file():
         hist = json.loads(hist_file.read_text())
         report["train_seconds_total"] = sum(h["seconds"] for h in hist)
+    if training_report is not None:
+        # The weights were trained by another call: keep its facts rather than this call's zeros.
+        report["evaluation_command"] = report["command"]
+        for k in TRAINING_FACTS:
+            if k in training_report:
+                report[k] = training_report[k]
+        report["merged_from"] = (f"training facts ({', '.join(k for k in TRAINING_FACTS if k in training_report)}) "
+                                 f"from {args.training_report}; model, gflops and every evaluation figure from "
+                                 "evaluation_command")
     m, preds = evaluate_opencv(det, val_samples, progress=True)
     report["sim_unseen_seeds"] = m.to_dict()
     report["sim_unseen_seeds_by_lighting"] = metrics_by_group(preds, val_samples, sim_lighting(val_samples))

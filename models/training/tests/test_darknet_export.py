@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from models.training.darknet_export import (export, parse_cfg_model_config, read_weights)
+from models.training.darknet_export import (cfg_trained_input_size, export, parse_cfg_model_config, read_weights,
+                                            set_cfg_input_size)
 from models.training.model import AppleYolo, ModelConfig, predict
 
 
@@ -80,3 +81,53 @@ def test_truncated_weights_are_rejected(tmp_path):
     weights_path.write_bytes(data[:-8])
     with pytest.raises(ValueError, match=r"apple.weights: \d+ bytes, the architecture needs \d+"):
         read_weights(AppleYolo(cfg), weights_path)
+
+
+def test_a_cfg_rewritten_to_a_larger_input_runs_the_same_weights_at_that_size(tmp_path):
+    cfg = ModelConfig(width_multiple=0.25, input_size=320,
+                      anchors=tuple((6 + 9 * i, 7 + 8 * i) for i in range(9)))
+    model = _randomised_model(cfg, seed=4)
+    cfg_path, weights_path = export(model, tmp_path)
+    original = cfg_path.read_text()
+
+    assert set_cfg_input_size(cfg_path, 416) == 320
+    text = cfg_path.read_text()
+    net = text.split("[convolutional]")[0]
+    assert "width=416\n" in net and "height=416\n" in net and "320" not in net.split("[net]")[1]
+    assert "# width_multiple=0.25 heads=3 input=416 trained_input=320\n" in text
+    assert "trained at 320x320, deployed at 416x416" in text
+    deployed = parse_cfg_model_config(cfg_path)
+    assert deployed.input_size == 416 and deployed.anchors == cfg.anchors
+    assert cfg_trained_input_size(cfg_path) == 320
+
+    # Idempotent, and going back to the trained size gives the exported file byte for byte.
+    set_cfg_input_size(cfg_path, 416)
+    assert cfg_path.read_text() == text
+    assert set_cfg_input_size(cfg_path, 448) == 320
+    assert "input=448 trained_input=320" in cfg_path.read_text()
+    set_cfg_input_size(cfg_path, 320)
+    assert cfg_path.read_text() == original
+    set_cfg_input_size(cfg_path, 416)
+
+    # OpenCV at 416 gives what the PyTorch model with the same weights gives at 416: boxes normalised by
+    # the actual input, anchors unchanged in pixels, a 13/26/52 grid.
+    at416 = AppleYolo(deployed)
+    read_weights(at416, weights_path)
+    at416.eval()
+    image = np.random.default_rng(6).integers(0, 256, (416, 416, 3), dtype=np.uint8)
+    ours = predict(at416, torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255.0)[0].numpy()
+    theirs = _opencv_rows(cfg_path, weights_path, image)
+    assert theirs.shape[0] == 3 * (13 * 13 + 26 * 26 + 52 * 52)
+    np.testing.assert_allclose(theirs, ours, atol=1e-4, rtol=0)
+
+
+def test_an_input_size_the_strides_cannot_divide_or_a_foreign_cfg_is_rejected(tmp_path):
+    cfg_path, _ = export(_randomised_model(ModelConfig(), seed=1), tmp_path)
+    before = cfg_path.read_text()
+    with pytest.raises(ValueError, match="input_size=400: must be a multiple of 32"):
+        set_cfg_input_size(cfg_path, 400)
+    assert cfg_path.read_text() == before
+    foreign = tmp_path / "yolov4-tiny.cfg"
+    foreign.write_text("[net]\nwidth=416\nheight=416\n")
+    with pytest.raises(ValueError, match=r"yolov4-tiny.cfg: not a cfg written by models/training"):
+        set_cfg_input_size(foreign, 320)
