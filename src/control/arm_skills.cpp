@@ -568,6 +568,19 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
   return m;
 }
 
+bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const {
+  const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
+  const core::JointVector6 near = currentJoints();
+  for (const double roll : {0.0, kPi / 2.0, -kPi / 2.0, kPi}) {
+    Eigen::Isometry3d rolled = world_T_tcp;
+    rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * rolled, near)) {
+      if (checker_.check(q) == planning::StateValidity::kValid) return true;
+    }
+  }
+  return false;
+}
+
 ArmSkills::Motion ArmSkills::moveToScanView(const ScanView& view, const std::string& what) {
   updateOtherArm();
   updateWoodObstacles();
@@ -856,13 +869,38 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   const Eigen::Vector3d shoulder = config_.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
   std::vector<Eigen::Vector3d> axes{(centre - frame->world_T_camera.translation()).normalized()};
   if ((centre - tcp_now.translation()).norm() > radius) axes.push_back((centre - tcp_now.translation()).normalized());
-  axes.push_back((centre - shoulder).normalized());
+  const Eigen::Vector3d straight = (centre - shoulder).normalized();
+  axes.push_back(straight);
+  // Then oblique approaches round the shoulder's line, as a harvester comes in beside a branch
+  // (the simulator's "reachable" tries the same four tilts, 0.35 rad-ish, for its cup corridor).
+  for (const Eigen::Vector3d& tilt : {Eigen::Vector3d(0, 0, 0.35), Eigen::Vector3d(0, 0, -0.35),
+                                      Eigen::Vector3d(0, 0.35, 0), Eigen::Vector3d(0, -0.35, 0)}) {
+    axes.push_back((straight + tilt).normalized());
+  }
   Eigen::Vector3d axis = axes.front();
   Eigen::Matrix3d reference = tcp_now.linear();
+  // An axis is worth moving along only when both its pre-grasp and its contact pose have a free
+  // IK solution: the wood map may block the cup's last centimetres where the pre-grasp is clear.
+  // Axes within 5 degrees of one already listed add nothing.
+  std::vector<Eigen::Vector3d> open_axes;
+  {
+    updateOtherArm();
+    updateWoodObstacles();
+    std::vector<Eigen::Vector3d> distinct;
+    for (const Eigen::Vector3d& a : axes) {
+      if (std::any_of(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); })) continue;
+      distinct.push_back(a);
+      const Eigen::Isometry3d pre = lookAtPose(centre - a * (radius + config_.grasp.standoff_m), centre, reference);
+      const Eigen::Isometry3d touch = lookAtPose(centre - a * (radius + config_.grasp.contact_offset_m), centre, reference);
+      if (poseHasFreeSolution(pre) && poseHasFreeSolution(touch)) open_axes.push_back(a);
+    }
+    // None open: try them all anyway, so that the refusal the coordinator hears is the planner's own.
+    if (open_axes.empty()) open_axes = std::move(distinct);
+  }
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
     Motion m;
-    for (std::size_t a = 0; a < (iteration == 0 ? axes.size() : 1); ++a) {
-      if (iteration == 0) axis = axes[a];
+    for (std::size_t a = 0; a < (iteration == 0 ? open_axes.size() : 1); ++a) {
+      if (iteration == 0) axis = open_axes[a];
       const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
       m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
       if (m.ok || m.aborted || m.planned) break;
@@ -879,6 +917,15 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     if (again == nullptr) {
       SkillOutcome o = fail("approach: the target left the view at the pre-grasp pose (no detection within " +
                             std::to_string(config_.grasp.target_gate_m) + " m of " + fmt(centre) + ")");
+      o.target_absent = true;
+      return o;
+    }
+    if (again->method == perception::LocalizationMethod::kDepth && config_.grasp.min_apple_diameter_m > 0.0 &&
+        again->diameter_m < config_.grasp.min_apple_diameter_m) {
+      SkillOutcome o = fail("approach: the target at " + fmt(again->position_world) + " measures " +
+                            std::to_string(again->diameter_m) + " m across by depth from the pre-grasp pose, under "
+                            "grasp.min_apple_diameter_m (" + std::to_string(config_.grasp.min_apple_diameter_m) +
+                            " m): not an apple");
       o.target_absent = true;
       return o;
     }

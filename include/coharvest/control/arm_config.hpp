@@ -71,6 +71,10 @@ struct GraspSettings {
   /// No seal at the contact pose: advance along the approach in 1 cm steps up to this far
   /// before giving up (a pinhole-localized apple is centimetres off in range; 0: off).
   double seal_search_m = 0.0;
+  /// Re-measured by depth at the pre-grasp pose, a target narrower than this is not an apple
+  /// (a leaf edge or a twig the detector took for one): the approach ends with the target absent
+  /// instead of pressing the cup into air. Commercial apples are 60-100 mm; 0 turns it off.
+  double min_apple_diameter_m = 0.035;
 };
 
 /// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).

@@ -150,6 +150,9 @@ class ArmSkills {
   /// joints (the camera's roll is part of the view, so unlike moveToPose no other roll is
   /// tried), then the checked planner.
   [[nodiscard]] Motion moveToScanView(const ScanView& view, const std::string& what);
+  /// Some IK solution of `world_T_tcp`, or of it turned about the tool axis as moveToPose
+  /// turns it, passes the checker as the obstacles stand now (no motion, no planning).
+  [[nodiscard]] bool poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const;
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what);
   /// When the current joints fail the checker with a self or ground contact, moves the arm out
   /// (back along -tool z, else a straight joint move to the nearest scan viewpoint, else to

@@ -367,6 +367,29 @@ TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
   EXPECT_FALSE(rig.driver.vacuum_commands.back());  // vacuum off again
 }
 
+TEST(ArmSkillsTest, ApproachCallsATargetTooNarrowForAnAppleAbsentWithoutSwitchingTheVacuumOn) {
+  // A leaf edge the detector took for an apple: from the pre-grasp pose depth measures it 1.4 cm across.
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  rig.perception.diameter_m = 0.014;
+  const SkillOutcome outcome = rig.skills.run(ArmTask{10, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.075});
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_TRUE(outcome.target_absent);
+  EXPECT_NE(outcome.reason.find("min_apple_diameter_m"), std::string::npos) << outcome.reason;
+  EXPECT_TRUE(rig.driver.vacuum_commands.empty());
+
+  // With the gate off the same target is grasped at.
+  ArmConfig config = graspConfig();
+  config.grasp.min_apple_diameter_m = 0.0;
+  Rig open(config);
+  open.perception.apples = {kAppleA};
+  open.perception.diameter_m = 0.014;
+  open.driver.seals = [](const core::JointVector6&) { return false; };
+  const SkillOutcome pressed = open.skills.run(ArmTask{11, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.075});
+  EXPECT_FALSE(pressed.target_absent);
+  EXPECT_FALSE(open.driver.vacuum_commands.empty());
+}
+
 TEST(ArmSkillsTest, VerifyEmptyReportsWhetherTheTargetIsStillThere) {
   Rig rig;
   EXPECT_TRUE(rig.skills.run(ArmTask{8, SkillKind::kVerifyEmpty, {}, kAppleA, 0.08}).target_absent);

@@ -138,7 +138,7 @@ class FakeFramePerception : public FramePerception {
     for (const Eigen::Vector3d& p : apples) {
       LocatedApple a;
       a.position_world = p;
-      a.diameter_m = 0.08;
+      a.diameter_m = diameter_m;
       a.confidence = 0.9;
       a.method = perception::LocalizationMethod::kDepth;
       out.apples.push_back(a);
@@ -146,6 +146,7 @@ class FakeFramePerception : public FramePerception {
     return out;
   }
   std::vector<Eigen::Vector3d> apples;
+  double diameter_m = 0.08;  ///< what depth measures across every listed apple
   int calls = 0;
 
  private:
