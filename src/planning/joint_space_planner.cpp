@@ -132,6 +132,19 @@ bool touches(const PlacedGeometry& a, const PlacedGeometry& b) {
   return fcl::collide(a.geometry.get(), a.world_T_shape, b.geometry.get(), b.world_T_shape, request, result) > 0;
 }
 
+/// Where `a` and `b` touch (world frame), for explain(): the contact FCL reports first.
+std::optional<Eigen::Vector3d> contactPoint(const PlacedGeometry& a, const PlacedGeometry& b) {
+  fcl::CollisionRequestd request;
+  request.enable_contact = true;
+  request.num_max_contacts = 1;
+  fcl::CollisionResultd result;
+  if (fcl::collide(a.geometry.get(), a.world_T_shape, b.geometry.get(), b.world_T_shape, request, result) == 0 ||
+      result.numContacts() == 0) {
+    return std::nullopt;
+  }
+  return result.getContact(0).pos;
+}
+
 void checkFinite(const core::RobotModel& model, const Eigen::VectorXd& q, std::string_view what) {
   if (q.size() != model.dof() || !q.allFinite()) {
     std::ostringstream out;
@@ -507,6 +520,7 @@ StateValidity ArmCollisionChecker::Impl::evaluate(const Eigen::VectorXd& q, Coll
   for (std::size_t i = 0; i < placed.size(); ++i) {
     for (std::size_t k = 0; k < obstacles.size(); ++k) {
       if (touches(placed[i], obstacles[k])) {
+        if (detail != nullptr) detail->contact_world = contactPoint(placed[i], obstacles[k]);
         return found(StateValidity::kObstacleCollision, linkName(shapes[i].link), obstacle_names[k]);
       }
     }
@@ -548,8 +562,16 @@ std::string CollisionDetail::describe() const {
       break;
     case StateValidity::kSelfCollision:
     case StateValidity::kGroundCollision:
+      out += ": " + link + " touches " + other;
+      break;
     case StateValidity::kObstacleCollision:
       out += ": " + link + " touches " + other;
+      if (contact_world) {
+        std::ostringstream at;
+        at.precision(3);
+        at << std::fixed << " at (" << contact_world->x() << ", " << contact_world->y() << ", " << contact_world->z() << ")";
+        out += at.str();
+      }
       break;
     case StateValidity::kOtherArmCollision:
       out += ": " + link + " touches the other arm's " + other + " (its configuration " +

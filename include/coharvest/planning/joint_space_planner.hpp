@@ -88,6 +88,8 @@ struct CollisionDetail {
   /// kOtherArmCollision: which of the other arm's configurations (in the order given to
   /// setOtherArm; for a trajectory, 0 is the current one and the samples follow in time).
   int other_configuration = -1;
+  /// kObstacleCollision: where (world frame) FCL found the contact, when it reported one.
+  std::optional<Eigen::Vector3d> contact_world;
   /// One sentence, e.g. "collision with the other arm: wrist_3_link touches the other arm's
   /// forearm_link (its configuration 0)".
   [[nodiscard]] std::string describe() const;

@@ -116,6 +116,13 @@ TEST_F(JointSpacePlannerTest, BoxSphereAndOctreeObstaclesAreSeen) {
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), cloud).check(left_),
             StateValidity::kObstacleCollision);
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), cloud).check(right_), StateValidity::kValid);
+  // explain() says where: a contact on the wall (y = tcp.y, within a leaf's half size), near the tcp.
+  const CollisionDetail hit = ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), cloud).explain(left_);
+  ASSERT_EQ(hit.validity, StateValidity::kObstacleCollision);
+  ASSERT_TRUE(hit.contact_world.has_value()) << hit.describe();
+  EXPECT_NEAR(hit.contact_world->y(), tcp.y(), 0.06);
+  EXPECT_LT((*hit.contact_world - tcp).norm(), 0.3);
+  EXPECT_THAT(hit.describe(), HasSubstr(" at ("));
   // The same wall 0.3 m away is clear.
   for (Eigen::Vector3d& p : cloud.occupied_points) p.y() += 0.3;
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), cloud).check(left_), StateValidity::kValid);
