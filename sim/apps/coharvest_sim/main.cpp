@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -85,6 +86,32 @@ int stream(const sim::SceneDescription& scene, const core::RobotModel& model, co
   return 0;
 }
 
+void writeTree(const sim::Tree& tree, const std::string& file) {
+  std::ofstream out(file);
+  if (!out) throw core::InputError("--dump-tree: cannot write '" + file + "'");
+  out.precision(5);
+  out << std::fixed;
+  const auto xyz = [&](const Eigen::Vector3d& p) { out << "[" << p.x() << ", " << p.y() << ", " << p.z() << "]"; };
+  out << "{\"wood\": [";
+  for (std::size_t i = 0; i < tree.wood.size(); ++i) {
+    out << (i == 0 ? "\n  " : ",\n  ") << "{\"a\": ";
+    xyz(tree.wood[i].a);
+    out << ", \"b\": ";
+    xyz(tree.wood[i].b);
+    out << ", \"radius\": " << tree.wood[i].radius_m << "}";
+  }
+  out << "],\n \"apples\": [";
+  for (std::size_t i = 0; i < tree.apples.size(); ++i) {
+    out << (i == 0 ? "\n  " : ",\n  ") << "{\"centre\": ";
+    xyz(tree.apples[i].centre);
+    out << ", \"radius\": " << tree.apples[i].radius_m << "}";
+  }
+  out << "]}\n";
+  if (!out) throw core::InputError("--dump-tree: writing '" + file + "' failed");
+  std::cout << "coharvest_sim: wrote " << tree.wood.size() << " wood segments and " << tree.apples.size()
+            << " apples to " << file << "\n";
+}
+
 void writeSnapshot(const sim::SceneDescription& scene, const core::RobotModel& model,
                    const core::D435CameraModel& camera, const std::filesystem::path& directory) {
   std::error_code error;
@@ -146,6 +173,10 @@ int main(int argc, char** argv) {
       ->needs(dataset);
   app.add_option("--snapshot", snapshot_dir, "write each camera's frame at the scene's initial joint positions to DIR");
   app.add_option("--camera", camera_file, "camera YAML (default: D435 colour 640x480 with aligned depth)");
+  std::string tree_file;
+  app.add_option("--dump-tree", tree_file,
+                 "write the scene's tree (its wood as capsules a-b with a radius, its apples as spheres, world "
+                 "frame, metres) to FILE as JSON, for checking what the arms map against the truth");
   auto* group = app.add_option_group("streaming", "streaming mode (the default without --render-dataset/--snapshot)");
   group->add_option("--rtf", stream_options.real_time_factor,
                     "real-time factor: 1 real time, > 1 faster, 0 as fast as possible (rendering may hold it lower)")
@@ -188,7 +219,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kUsageError;
   }
   try {
-    const bool streaming = dataset_dir.empty() && snapshot_dir.empty();
+    const bool streaming = dataset_dir.empty() && snapshot_dir.empty() && tree_file.empty();
     const sim::SceneDescription scene = sim::loadSceneFile(scene_file, seed);
     const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
     const core::D435CameraModel camera =
@@ -206,6 +237,9 @@ int main(int argc, char** argv) {
         if (stream_options.duration_s == 0.0) stream_options.duration_s = 20.0;
       }
       return stream(scene, model, camera, stream_options, profile, bench);
+    }
+    if (!tree_file.empty()) {
+      writeTree(sim::buildTree(scene), tree_file);
     }
     if (!snapshot_dir.empty()) {
       writeSnapshot(scene, model, camera, snapshot_dir);
