@@ -20,6 +20,9 @@ constexpr double kPi = 3.14159265358979323846;
 /// Wait step of the skills' polling loops, in the driver's clock: 50 Hz is well above what a
 /// rest or arrival check needs and cheap on a 2-core machine.
 constexpr double kPollS = 0.02;
+/// Two TCP positions this close are one place (a green node the coordinator sends back is the
+/// TCP position the arm published, up to message rounding).
+constexpr double kSamePlaceM = 0.01;
 
 /// Waits until the gripper reports `holding` (a seal, or a release), polling the driver: true when
 /// it did within `timeout_s`, false when not, nullopt when an abort came first.
@@ -658,7 +661,31 @@ void ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
   v.frame = frame;
   v.at_viewpoint = true;
   v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
+  // Remember the joints of each place stood at once (the newest wins); a few hundred nodes at
+  // most in a run, so a linear list is enough.
+  constexpr std::size_t kMaxVisited = 1024;
+  auto same = std::find_if(visited_.begin(), visited_.end(), [&](const VisitedNode& n) {
+    return (n.tcp - v.viewpoint_position).norm() <= kSamePlaceM;
+  });
+  if (same != visited_.end()) {
+    *same = {v.viewpoint_position, frame.joints};
+  } else if (visited_.size() < kMaxVisited) {
+    visited_.push_back({v.viewpoint_position, frame.joints});
+  }
   if (sink_) sink_(v);
+}
+
+const ArmSkills::VisitedNode* ArmSkills::visitedNear(const Eigen::Vector3d& tcp) const {
+  const VisitedNode* best = nullptr;
+  double best_distance = kSamePlaceM;
+  for (const VisitedNode& n : visited_) {
+    const double d = (n.tcp - tcp).norm();
+    if (d <= best_distance) {
+      best = &n;
+      best_distance = d;
+    }
+  }
+  return best;
 }
 
 const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
@@ -820,6 +847,13 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
           m = std::move(retry);
           break;
         }
+      }
+      // A green node is a place the arm has stood: the joints it stood there with reach it,
+      // whatever the look (a corner of the reach has IK for one orientation only).
+      const VisitedNode* before = !m.ok && !m.aborted && !m.planned ? visitedNear(task.waypoints[i]) : nullptr;
+      if (before != nullptr) {
+        Motion retry = moveToJoints(before->joints, what + " (joints it stood there with)");
+        if (retry.ok || retry.aborted || retry.planned) m = std::move(retry);
       }
     }
     if (m.aborted) return aborted(m.reason);

@@ -203,6 +203,14 @@ class ArmSkills {
   std::optional<Eigen::Isometry3d> other_world_T_root_;
   std::optional<WoodMap> wood_map_;
   std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
+  /// Where the arm stood still and published a viewpoint (its green nodes), and its joints
+  /// there: a waypoint whose look at the apple has no IK can still be reached as it was.
+  struct VisitedNode {
+    Eigen::Vector3d tcp;
+    core::JointVector6 joints;
+  };
+  std::vector<VisitedNode> visited_;
+  [[nodiscard]] const VisitedNode* visitedNear(const Eigen::Vector3d& tcp) const;
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;
