@@ -16,6 +16,11 @@ detector:
   confidence: 0.25
   nms: 0.45
   threads: 1                     # leaves the other core to the control thread and DDS
+  # 320, not the shipped cfg's 416: at the pre-grasp pose the apple is ~0.25 m from the camera, nearer
+  # and larger than any the model trained on (0.3-1.5 m at 320), and at 416 it was lost there more often
+  # (orchard_row seed 12, one run each: 3 approaches lost at the pre-grasp pose and 3 picks at 416, 1 and
+  # 7 at 320); 320 also costs the arm about half the CPU. The Search arm, looking from afar, keeps 416.
+  input_size: 320
   max_range_m: 1.5               # fruit beyond this (the backdrop rows) is out of reach anyway
   min_observation_score: 0.3     # a 0.25 box behind the fruit wall became a red node no one could pick
 

@@ -243,12 +243,18 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (const YAML::Node d = r.map(root, "detector", "detector")) {
     r.checkKeys(d, "detector.",
                 {"model", "weights", "confidence", "nms", "threads", "max_range_m", "min_observation_score",
-                 "scan_min_views", "confirm_distance_m", "confirm_diameter_m"});
+                 "scan_min_views", "confirm_distance_m", "confirm_diameter_m", "input_size"});
     c.detector.model = r.text(d, "model", "detector.model", "models/yolo/apple.cfg");
     c.detector.weights = r.text(d, "weights", "detector.weights", "");
     c.detector.confidence = r.number(d, "confidence", "detector.confidence", 0.25, 0.0, 1.0, true);
     c.detector.nms = r.number(d, "nms", "detector.nms", 0.45, 0.0, 1.0, true);
     c.detector.threads = static_cast<int>(r.number(d, "threads", "detector.threads", 1, 0, 64));
+    c.detector.input_size = static_cast<int>(r.number(d, "input_size", "detector.input_size", 0, 0, 1280));
+    if (c.detector.input_size % 32 != 0 || (c.detector.input_size > 0 && c.detector.input_size < 96)) {
+      throw r.error("detector.input_size", "= " + std::to_string(c.detector.input_size) +
+                                               " must be 0 (the cfg's size) or a multiple of 32 from 96 to 1280 "
+                                               "(the YOLO strides)");
+    }
     c.detector.max_range_m = r.number(d, "max_range_m", "detector.max_range_m", 0.0, 0.0, 20.0);
     c.detector.min_observation_score =
         r.number(d, "min_observation_score", "detector.min_observation_score", 0.0, 0.0, 1.0);

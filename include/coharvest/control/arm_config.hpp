@@ -19,6 +19,8 @@ struct DetectorSettings {
   double confidence = 0.25;       ///< (0, 1)
   double nms = 0.45;              ///< (0, 1]
   int threads = 1;                ///< OpenCV threads, >= 0 (0: OpenCV's default)
+  /// Square network input in pixels, a multiple of 32; 0: the cfg's [net] width/height.
+  int input_size = 0;
   /// Apples localized farther than this from the camera are not published as observations
   /// (0: no limit). The scenes' backdrop rows of trees are 2-3 m away, out of either arm's
   /// reach: their fruit (and the detector's false positives there) would only become graph

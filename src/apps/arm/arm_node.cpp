@@ -142,6 +142,8 @@ struct ArmNode::Impl {
     d.confidence_threshold = static_cast<float>(config.detector.confidence);
     d.nms_iou_threshold = static_cast<float>(config.detector.nms);
     d.threads = config.detector.threads;
+    d.letterbox.input_width = config.detector.input_size;
+    d.letterbox.input_height = config.detector.input_size;
     try {
       auto detector = std::make_unique<perception::YoloDetector>(d);
       // The driver (and its clock for log lines) does not exist yet here.

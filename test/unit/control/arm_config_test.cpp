@@ -68,6 +68,8 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {replaced("confidence: 0.3", "confidence: 1.5"), "'detector.confidence'"},
       {replaced("confidence: 0.3", "confidence: 0.3, max_range_m: -1"), "'detector.max_range_m'"},
       {replaced("confidence: 0.3", "confidence: 0.3, min_observation_score: 2"), "'detector.min_observation_score'"},
+      {replaced("confidence: 0.3", "confidence: 0.3, input_size: 300"), "'detector.input_size'"},
+      {replaced("confidence: 0.3", "confidence: 0.3, input_size: 64"), "'detector.input_size'"},
       {kValid + "bin_drop_xyz: [-0.4, -0.7]\n", "'bin_drop_xyz'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: fast"), "'motion.velocity_scale'"},
       {replaced("standoff_m: 0.1", "standof_m: 0.1"), "'grasp.standof_m'"},
@@ -118,6 +120,9 @@ TEST(ArmConfigTest, DetectorFiltersDefaultOffAndParse) {
       replaced("confidence: 0.3", "confidence: 0.3, max_range_m: 1.6, min_observation_score: 0.35"), "arm.yaml");
   EXPECT_DOUBLE_EQ(c.detector.max_range_m, 1.6);
   EXPECT_DOUBLE_EQ(c.detector.min_observation_score, 0.35);
+  EXPECT_EQ(parseArmConfig(kValid, "arm.yaml").detector.input_size, 0);  // the cfg's own size
+  EXPECT_EQ(parseArmConfig(replaced("confidence: 0.3", "confidence: 0.3, input_size: 320"), "arm.yaml").detector.input_size,
+            320);
 }
 
 TEST(ArmConfigTest, RecoverySettingsDefaultAndParse) {
