@@ -23,6 +23,8 @@ constexpr double kPollS = 0.02;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// Two configurations at one place this close in every joint are one look.
+constexpr double kSameLookRad = 0.05;
 
 /// Waits until the gripper reports `holding` (a seal, or a release), polling the driver: true when
 /// it did within `timeout_s`, false when not, nullopt when an abort came first.
@@ -661,31 +663,25 @@ void ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
   v.frame = frame;
   v.at_viewpoint = true;
   v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
-  // Remember the joints of each place stood at once (the newest wins); a few hundred nodes at
-  // most in a run, so a linear list is enough.
-  constexpr std::size_t kMaxVisited = 1024;
-  auto same = std::find_if(visited_.begin(), visited_.end(), [&](const VisitedNode& n) {
-    return (n.tcp - v.viewpoint_position).norm() <= kSamePlaceM;
-  });
-  if (same != visited_.end()) {
-    *same = {v.viewpoint_position, frame.joints};
-  } else if (visited_.size() < kMaxVisited) {
-    visited_.push_back({v.viewpoint_position, frame.joints});
-  }
+  rememberVisit(v.viewpoint_position, frame.joints);
   if (sink_) sink_(v);
 }
 
-const ArmSkills::VisitedNode* ArmSkills::visitedNear(const Eigen::Vector3d& tcp) const {
-  const VisitedNode* best = nullptr;
-  double best_distance = kSamePlaceM;
+void ArmSkills::rememberVisit(const Eigen::Vector3d& tcp, const core::JointVector6& joints) {
+  // A few hundred places and looks in a run: a linear list is enough.
+  constexpr std::size_t kMaxVisits = 2048;
+  const bool known = std::any_of(visited_.begin(), visited_.end(), [&](const VisitedNode& n) {
+    return (n.tcp - tcp).norm() <= kSamePlaceM && (n.joints - joints).cwiseAbs().maxCoeff() <= kSameLookRad;
+  });
+  if (!known && visited_.size() < kMaxVisits) visited_.push_back({tcp, joints});
+}
+
+std::vector<ArmSkills::VisitedNode> ArmSkills::visitsAt(const Eigen::Vector3d& tcp) const {
+  std::vector<VisitedNode> out;
   for (const VisitedNode& n : visited_) {
-    const double d = (n.tcp - tcp).norm();
-    if (d <= best_distance) {
-      best = &n;
-      best_distance = d;
-    }
+    if ((n.tcp - tcp).norm() <= kSamePlaceM) out.push_back(n);
   }
-  return best;
+  return out;
 }
 
 const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
@@ -850,10 +846,14 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
       }
       // A green node is a place the arm has stood: the joints it stood there with reach it,
       // whatever the look (a corner of the reach has IK for one orientation only).
-      const VisitedNode* before = !m.ok && !m.aborted && !m.planned ? visitedNear(task.waypoints[i]) : nullptr;
-      if (before != nullptr) {
-        Motion retry = moveToJoints(before->joints, what + " (joints it stood there with)");
-        if (retry.ok || retry.aborted || retry.planned) m = std::move(retry);
+      if (!m.ok && !m.aborted && !m.planned) {
+        for (const VisitedNode& before : visitsAt(task.waypoints[i])) {
+          Motion retry = moveToJoints(before.joints, what + " (joints it stood there with)");
+          if (retry.ok || retry.aborted || retry.planned) {
+            m = std::move(retry);
+            break;
+          }
+        }
       }
     }
     if (m.aborted) return aborted(m.reason);
@@ -885,10 +885,27 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   std::optional<PerceivedFrame> frame = stillFrame(reason);
   if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
   const LocatedApple* seen = nearestTo(*frame, *task.target);
+  std::string relooked;
+  if (seen == nullptr) {
+    // The node saw the apple before, perhaps with the wrist turned otherwise (a scan view looks
+    // straight at the wall, a traversal ends looking at the apple): look again as it looked then.
+    const core::JointVector6 here = currentJoints();
+    for (const VisitedNode& before : visitsAt(poses_.worldTTcp(here).translation())) {
+      if ((before.joints - here).cwiseAbs().maxCoeff() <= kSameLookRad) continue;
+      const Motion back = moveToJoints(before.joints, "the look this node had before");
+      if (back.aborted) return aborted(back.reason);
+      if (!back.ok) continue;
+      frame = stillFrame(reason);
+      if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
+      seen = nearestTo(*frame, *task.target);
+      relooked = ", looked again as the node looked before";
+      break;
+    }
+  }
   if (seen == nullptr) {
     SkillOutcome o = fail("approach: no apple detected within " + std::to_string(config_.grasp.target_gate_m) +
                           " m of the target " + fmt(*task.target) + " (" + std::to_string(frame->apples.size()) +
-                          " detection(s) in view)");
+                          " detection(s) in view" + relooked + ")");
     o.target_absent = true;
     return o;
   }
@@ -1019,7 +1036,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   o.result = SkillResult::kSucceeded;
   o.holding_apple = true;
   o.reached_location = tcpNow();
-  o.reason = "holding the apple at " + fmt(centre) + crept;
+  o.reason = "holding the apple at " + fmt(centre) + crept + relooked;
   return o;
 }
 

@@ -203,14 +203,17 @@ class ArmSkills {
   std::optional<Eigen::Isometry3d> other_world_T_root_;
   std::optional<WoodMap> wood_map_;
   std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
-  /// Where the arm stood still and published a viewpoint (its green nodes), and its joints
-  /// there: a waypoint whose look at the apple has no IK can still be reached as it was.
+  /// Where the arm stood still and published a viewpoint (its green nodes), and with which
+  /// joints, oldest first: a waypoint whose look at the apple has no IK can still be reached as
+  /// it was, and an apple missed from a node can be looked for again as the node first saw it.
   struct VisitedNode {
     Eigen::Vector3d tcp;
     core::JointVector6 joints;
   };
   std::vector<VisitedNode> visited_;
-  [[nodiscard]] const VisitedNode* visitedNear(const Eigen::Vector3d& tcp) const;
+  void rememberVisit(const Eigen::Vector3d& tcp, const core::JointVector6& joints);
+  /// Every remembered configuration at `tcp` (within a centimetre), oldest first.
+  [[nodiscard]] std::vector<VisitedNode> visitsAt(const Eigen::Vector3d& tcp) const;
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;

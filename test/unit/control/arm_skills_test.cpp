@@ -390,6 +390,39 @@ TEST(ArmSkillsTest, ApproachCallsATargetTooNarrowForAnAppleAbsentWithoutSwitchin
   EXPECT_FALSE(open.driver.vacuum_commands.empty());
 }
 
+TEST(ArmSkillsTest, AnAppleMissedFromItsNodeIsLookedForAgainAsTheNodeFirstLooked) {
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  // The scan sees apple A from its first viewpoint; then the arm comes back to that node
+  // looking at A, with other joints, and from there a leaf hides A.
+  const core::JointVector6 seen_with = rig.config.scan_viewpoints.front();
+  const Eigen::Vector3d node = poses.worldTTcp(seen_with).translation();
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_TRUE(rig.skills.run(ArmTask{2, SkillKind::kMoveAlong, {node}, kAppleA, 0.08}).succeeded());
+  const core::JointVector6 looking = rig.driver.joints()->position;
+  ASSERT_GT((looking - seen_with).cwiseAbs().maxCoeff(), 0.05) << "the look at A must turn the wrist";
+  rig.perception.hidden_at = [&](const core::JointVector6& q) {
+    return (poses.worldTTcp(q).translation() - node).norm() < 0.01 && (q - seen_with).cwiseAbs().maxCoeff() > 0.02;
+  };
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.06; };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{3, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("looked again"), std::string::npos) << outcome.reason;
+
+  // Hidden from every look at the node, it is absent, and the reason says both looks were made.
+  Rig hidden;
+  hidden.perception.apples = {kAppleA};
+  ASSERT_TRUE(hidden.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_TRUE(hidden.skills.run(ArmTask{2, SkillKind::kMoveAlong, {node}, kAppleA, 0.08}).succeeded());
+  hidden.perception.hidden_at = [&](const core::JointVector6& q) {
+    return (poses.worldTTcp(q).translation() - node).norm() < 0.01;
+  };
+  const SkillOutcome absent = hidden.skills.run(ArmTask{3, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_TRUE(absent.target_absent) << absent.reason;
+  EXPECT_NE(absent.reason.find("looked again"), std::string::npos) << absent.reason;
+}
+
 TEST(ArmSkillsTest, VerifyEmptyReportsWhetherTheTargetIsStillThere) {
   Rig rig;
   EXPECT_TRUE(rig.skills.run(ArmTask{8, SkillKind::kVerifyEmpty, {}, kAppleA, 0.08}).target_absent);

@@ -135,6 +135,7 @@ class FakeFramePerception : public FramePerception {
     out.sequence = frame.sequence;
     out.joints = frame.joints;
     out.world_T_camera = poses_.worldTCamera(frame.joints);
+    if (hidden_at && hidden_at(frame.joints)) return out;
     for (const Eigen::Vector3d& p : apples) {
       LocatedApple a;
       a.position_world = p;
@@ -147,6 +148,8 @@ class FakeFramePerception : public FramePerception {
   }
   std::vector<Eigen::Vector3d> apples;
   double diameter_m = 0.08;  ///< what depth measures across every listed apple
+  /// When set and true for a frame's joints, that frame shows no apple (an occluding leaf).
+  std::function<bool(const core::JointVector6&)> hidden_at;
   int calls = 0;
 
  private:
