@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <span>
 #include <sstream>
 
 #include <opencv2/imgproc.hpp>
@@ -25,6 +26,8 @@ constexpr double kPollS = 0.02;
 constexpr double kSamePlaceM = 0.01;
 /// Two configurations at one place this close in every joint are one look.
 constexpr double kSameLookRad = 0.05;
+/// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
+constexpr std::array<double, 4> kToolRolls{0.0, kPi / 2.0, -kPi / 2.0, kPi};
 
 /// Waits until the gripper reports `holding` (a seal, or a release), polling the driver: true when
 /// it did within `timeout_s`, false when not, nullopt when an abort came first.
@@ -556,7 +559,7 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
                           move.status == planning::MoveStatus::kGoalInvalid)) {
     // The roll about the view axis is free: try the wrist turned, nearest turn first.
-    for (const double roll : {kPi / 2.0, -kPi / 2.0, kPi}) {
+    for (const double roll : std::span(kToolRolls).subspan(1)) {
       if (abort_.load()) break;
       Eigen::Isometry3d rolled = world_T_tcp;
       rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
@@ -576,7 +579,7 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
 bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const {
   const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
   const core::JointVector6 near = currentJoints();
-  for (const double roll : {0.0, kPi / 2.0, -kPi / 2.0, kPi}) {
+  for (const double roll : kToolRolls) {
     Eigen::Isometry3d rolled = world_T_tcp;
     rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * rolled, near)) {
