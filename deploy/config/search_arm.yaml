@@ -44,3 +44,11 @@ connect:
 
 heartbeat_hz: 4
 status_hz: 2
+
+# The tree's wood from the scan's still frames (bark-coloured depth outside the detected apples,
+# 2 cm voxels), as obstacles of every later motion, as for the Grasp arm. The Search arm stands
+# 1-1.6 m from the trunk, so it reads farther than the Grasp arm; its connect frames are not fused.
+wood_map:
+  enabled: true
+  voxel_m: 0.02
+  max_range_m: 1.6
