@@ -29,6 +29,13 @@ constexpr double kSameLookRad = 0.05;
 /// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
 constexpr std::array<double, 4> kToolRolls{0.0, kPi / 2.0, -kPi / 2.0, kPi};
 
+/// `pose` turned by `roll` about its own z (the tool axis): the same look, the wrist turned.
+Eigen::Isometry3d turnedAboutToolAxis(const Eigen::Isometry3d& pose, double roll) {
+  Eigen::Isometry3d turned = pose;
+  turned.linear() = pose.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return turned;
+}
+
 /// Waits until the gripper reports `holding` (a seal, or a release), polling the driver: true when
 /// it did within `timeout_s`, false when not, nullopt when an abort came first.
 std::optional<bool> waitForGripper(ArmDriver& driver, const std::atomic<bool>& abort, bool holding, double timeout_s) {
@@ -561,9 +568,7 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
     // The roll about the view axis is free: try the wrist turned, nearest turn first.
     for (const double roll : std::span(kToolRolls).subspan(1)) {
       if (abort_.load()) break;
-      Eigen::Isometry3d rolled = world_T_tcp;
-      rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-      planning::MoveResult alternative = planner_.planToPose(checker_, start, rolled);
+      planning::MoveResult alternative = planner_.planToPose(checker_, start, turnedAboutToolAxis(world_T_tcp, roll));
       if (alternative.planned()) {
         move = std::move(alternative);
         break;
@@ -580,9 +585,7 @@ bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const 
   const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
   const core::JointVector6 near = currentJoints();
   for (const double roll : kToolRolls) {
-    Eigen::Isometry3d rolled = world_T_tcp;
-    rolled.linear() = world_T_tcp.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * rolled, near)) {
+    for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * turnedAboutToolAxis(world_T_tcp, roll), near)) {
       if (checker_.check(q) == planning::StateValidity::kValid) return true;
     }
   }
