@@ -1,5 +1,6 @@
 #include "coharvest/transport/participant.hpp"
 
+#include <charconv>
 #include <cstdlib>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -70,6 +71,18 @@ std::filesystem::path resolveProfileFile(std::string_view flag_value, std::strin
 std::filesystem::path resolveProfileFileFromEnvironment(std::string_view flag_value) {
   const char* env = std::getenv(kDdsProfileEnv);
   return resolveProfileFile(flag_value, env == nullptr ? std::string_view() : std::string_view(env));
+}
+
+int parseParticipantIdOverride(std::string_view env_value) {
+  if (env_value.empty()) return -1;
+  int id = -1;
+  const auto [end, error] = std::from_chars(env_value.data(), env_value.data() + env_value.size(), id);
+  if (error != std::errc() || end != env_value.data() + env_value.size() || id < 0 || id > kMaxParticipantId) {
+    throw core::InputError(std::string(kDdsParticipantIdEnv) + "='" + std::string(env_value) +
+                           "': expected an RTPS participant id in [0, " + std::to_string(kMaxParticipantId) +
+                           "]; unset it to let Fast DDS choose");
+  }
+  return id;
 }
 
 namespace detail {
@@ -144,6 +157,20 @@ ParticipantCore::ParticipantCore(const ParticipantOptions& options) {
                            kParticipantProfileName + "\">; every coharvest profile file must define one");
   }
   qos.name(options.name);
+  int participant_id = options.participant_id;
+  if (participant_id < 0) {
+    const char* env = std::getenv(kDdsParticipantIdEnv);
+    participant_id = parseParticipantIdOverride(env == nullptr ? std::string_view() : std::string_view(env));
+  } else if (participant_id > kMaxParticipantId) {
+    throw std::invalid_argument("DDS participant id " + std::to_string(participant_id) + " is outside [0, " +
+                                std::to_string(kMaxParticipantId) + "]");
+  }
+  // Fast DDS 2.9 names a participant's shared-memory port after its unicast port, i.e. after its
+  // id. A process that reuses the id of one killed with -9 finds that port a zombie and replaces
+  // its segment, while the peers keep writing into the old one they have mapped
+  // (eProsima/Fast-DDS#4728, fixed after 2.9): the newcomer then hears nothing. A fresh id
+  // gives it a fresh port.
+  if (participant_id >= 0) qos.wire_protocol().participant_id = participant_id;
   participant = factory->create_participant(domain_id, qos, options.listener);
   if (participant == nullptr) {
     throw std::runtime_error("Fast DDS could not create a participant on domain " + std::to_string(domain_id) +

@@ -25,6 +25,14 @@ namespace coharvest::transport {
 /// Environment variable that overrides the default DDS profile file (the --dds-profile flag
 /// overrides both).
 inline constexpr const char* kDdsProfileEnv = "COHARVEST_DDS_PROFILE";
+/// Environment variable that fixes the RTPS participant id (default: Fast DDS takes the lowest
+/// free one). coharvest_launch sets it for a restarted child so that the child does not reuse
+/// the id, and so the shared-memory port, of the process it replaces (see
+/// parseParticipantIdOverride).
+inline constexpr const char* kDdsParticipantIdEnv = "COHARVEST_DDS_PARTICIPANT_ID";
+/// Highest participant id whose RTPS ports stay inside their domain's 250 ports
+/// (unicast port = 7400 + 250 * domain + 11 + 2 * id).
+inline constexpr int kMaxParticipantId = 119;
 /// Name of the participant profile every profile file must define.
 inline constexpr const char* kParticipantProfileName = "coharvest_participant";
 /// Shipped profiles, relative to the data directory (see core::findDataFile).
@@ -43,11 +51,18 @@ inline constexpr int kMaxDomainId = 232;
 /// resolveProfileFile with the value of $COHARVEST_DDS_PROFILE.
 [[nodiscard]] std::filesystem::path resolveProfileFileFromEnvironment(std::string_view flag_value);
 
+/// The participant id `env_value` ($COHARVEST_DDS_PARTICIPANT_ID) asks for, or -1 (automatic)
+/// when it is empty. Throws core::InputError naming the variable for anything but an integer in
+/// [0, kMaxParticipantId].
+[[nodiscard]] int parseParticipantIdOverride(std::string_view env_value);
+
 struct ParticipantOptions {
   std::filesystem::path profile_file;  ///< transports + discovery; empty: resolveProfileFileFromEnvironment("")
   std::filesystem::path qos_file;      ///< endpoint QoS profiles; empty: the shipped qos.xml
   int domain_id = 0;                   ///< [0, kMaxDomainId]
   std::string name = "coharvest";      ///< participant name shown by discovery tools
+  /// [0, kMaxParticipantId], or -1: $COHARVEST_DDS_PARTICIPANT_ID if set, else automatic.
+  int participant_id = -1;
   /// Discovery callbacks (topic tools); called on Fast DDS threads, must outlive the participant.
   eprosima::fastdds::dds::DomainParticipantListener* listener = nullptr;
 };

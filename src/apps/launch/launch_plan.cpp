@@ -86,4 +86,13 @@ std::vector<ChildSpec> planChildren(const LaunchOptions& options, int domain) {
   return children;
 }
 
+std::optional<int> restartParticipantId(int restart_index) {
+  // A run's first participants (launcher, simulator, two arms, coordinator, recorder) take ids
+  // 0-5; 20 leaves room for topic tools started beside it.
+  constexpr int kFirstRestartId = 20;
+  constexpr int kLastId = 119;  // transport::kMaxParticipantId
+  if (restart_index < 0 || kFirstRestartId + restart_index > kLastId) return std::nullopt;
+  return kFirstRestartId + restart_index;
+}
+
 }  // namespace coharvest::apps::launch

@@ -42,7 +42,16 @@ struct ChildSpec {
   std::filesystem::path log;      ///< stdout + stderr
   /// The run ends when this child exits (the coordinator: it exits when the harvest is done).
   bool ends_run = false;
+  /// "NAME=value" entries set in the child's environment on top of the launcher's.
+  std::vector<std::string> environment{};
 };
+
+/// The RTPS participant id of the `restart_index`-th restart of the run (0 for the first, of
+/// whichever child): ids from 20 up, above the ones Fast DDS hands out to the run's first
+/// participants, each used once, so a restarted child never takes over the shared-memory port of
+/// the process it replaces (transport::kDdsParticipantIdEnv). Empty once the ids run out (the
+/// child then lets Fast DDS choose).
+[[nodiscard]] std::optional<int> restartParticipantId(int restart_index);
 
 /// The children in start order. Throws core::InputError naming the binary when one is missing
 /// from `options.bin_dir` or the arm config is missing from `options.config_dir`.

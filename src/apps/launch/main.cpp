@@ -123,6 +123,7 @@ int run(LaunchOptions options) {
   std::signal(SIGINT, onStopSignal);
   std::signal(SIGTERM, onStopSignal);
   Supervisor supervisor;
+  int restarts_so_far = 0;  // of all children: each restart gets a participant id of its own
   const double started = wallNow();
   say("scene " + options.scene.string() + ", DDS domain " + std::to_string(domain) + ", report in " +
       options.report_dir.string());
@@ -170,7 +171,11 @@ int run(LaunchOptions options) {
       meta.crashes.push_back(what);
       if (options.restart_on_crash && spec != nullptr && supervisor.restarts(exit.name) < options.max_restarts) {
         supervisor.countRestart(exit.name);
-        supervisor.start(*spec);
+        ChildSpec restarted = *spec;
+        if (const std::optional<int> id = restartParticipantId(restarts_so_far++)) {
+          restarted.environment.push_back(std::string(t::kDdsParticipantIdEnv) + "=" + std::to_string(*id));
+        }
+        supervisor.start(restarted);
         say("restarted " + exit.name + " pid " + std::to_string(supervisor.pid(exit.name)) + " (" +
             std::to_string(supervisor.restarts(exit.name)) + " of " + std::to_string(options.max_restarts) + ")");
         continue;

@@ -6,12 +6,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
+#include <string_view>
 #include <thread>
 
 namespace coharvest::apps::launch {
@@ -32,6 +34,18 @@ void Supervisor::start(const ChildSpec& spec) {
   std::vector<char*> args;
   for (const std::string& arg : spec.argv) args.push_back(const_cast<char*>(arg.c_str()));
   args.push_back(nullptr);
+  // The launcher's environment, with the spec's entries replacing any of the same name.
+  std::vector<char*> env;
+  for (char** e = environ; e != nullptr && *e != nullptr; ++e) {
+    const std::string_view entry(*e);
+    const std::string_view name = entry.substr(0, entry.find('='));
+    const bool replaced = std::any_of(spec.environment.begin(), spec.environment.end(), [&](const std::string& own) {
+      return std::string_view(own).substr(0, own.find('=')) == name;
+    });
+    if (!replaced) env.push_back(*e);
+  }
+  for (const std::string& own : spec.environment) env.push_back(const_cast<char*>(own.c_str()));
+  env.push_back(nullptr);
   const std::string log_path = spec.log.string();
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error("coharvest_launch: fork() failed for " + spec.name + ": " + strerror(errno));
@@ -52,7 +66,7 @@ void Supervisor::start(const ChildSpec& spec) {
       dup2(null_fd, STDIN_FILENO);
       close(null_fd);
     }
-    execv(args[0], args.data());
+    execve(args[0], args.data(), env.data());
     _exit(127);
   }
   // Both sides set the group so that it holds whichever runs first; if the old group emptied

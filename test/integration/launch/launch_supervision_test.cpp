@@ -191,7 +191,10 @@ TEST_F(LaunchSupervisionTest, CtrlCStopsEveryChild) {
 TEST_F(LaunchSupervisionTest, CrashedArmIsRestartedAndTheRunFinishes) {
   fakeChild("coharvest_sim", "exec sleep 600");
   // Each arm crashes on its first start (like a kill -9), then runs.
-  fakeChild("coharvest_arm", "m=\"" + (dir_ / "crashed_").string() + "$2\"; if [ ! -f \"$m\" ]; then touch \"$m\"; kill -9 $$; fi; exec sleep 600");
+  // Each start notes the participant id it was given ("auto" when none).
+  fakeChild("coharvest_arm", "echo \"${COHARVEST_DDS_PARTICIPANT_ID:-auto}\" >> \"" + (dir_ / "ids_").string() +
+                                 "$2\"; m=\"" + (dir_ / "crashed_").string() +
+                                 "$2\"; if [ ! -f \"$m\" ]; then touch \"$m\"; kill -9 $$; fi; exec sleep 600");
   fakeChild("coharvest_coordinator", "sleep 3; exit 0");
   Launcher launcher(args({"--restart-on-crash"}), dir_);
   const pid_t group = launcher.childGroup(60s);
@@ -204,6 +207,16 @@ TEST_F(LaunchSupervisionTest, CrashedArmIsRestartedAndTheRunFinishes) {
   const std::string report = readFile(dir_ / "run" / "report.json");
   EXPECT_NE(report.find("\"exit_reason\": \"finished\""), std::string::npos) << report;
   EXPECT_NE(report.find("\"grasp_arm\": 1"), std::string::npos) << report;
+  // First starts let Fast DDS choose; each restart got an id of its own, never one a killed
+  // process had (its shared-memory port would be a zombie the peers still write to).
+  const std::string grasp_ids = readFile(dir_ / "ids_grasp");
+  const std::string search_ids = readFile(dir_ / "ids_search");
+  const std::regex restarted_id(R"(auto\n(2[01])\n)");
+  std::smatch grasp_match;
+  std::smatch search_match;
+  ASSERT_TRUE(std::regex_match(grasp_ids, grasp_match, restarted_id)) << grasp_ids;
+  ASSERT_TRUE(std::regex_match(search_ids, search_match, restarted_id)) << search_ids;
+  EXPECT_NE(grasp_match[1].str(), search_match[1].str());
 }
 
 TEST_F(LaunchSupervisionTest, CrashWithoutRestartEndsTheRun) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <string>
 
 #include "coharvest/core/errors.hpp"
 
@@ -99,6 +100,37 @@ TEST(ParticipantOptionsTest, DomainIdOutsideRangeIsRefusedNamingTheRange) {
     FAIL() << "domain 233 was accepted";
   } catch (const std::invalid_argument& error) {
     EXPECT_STREQ(error.what(), "DDS domain id 233 is outside [0, 232]");
+  }
+}
+
+TEST(ParticipantIdOverrideTest, EmptyMeansAutomaticAndAnIdInRangeIsTaken) {
+  EXPECT_EQ(parseParticipantIdOverride(""), -1);
+  EXPECT_EQ(parseParticipantIdOverride("0"), 0);
+  EXPECT_EQ(parseParticipantIdOverride("23"), 23);
+  EXPECT_EQ(parseParticipantIdOverride(std::to_string(kMaxParticipantId)), kMaxParticipantId);
+}
+
+TEST(ParticipantIdOverrideTest, AnythingElseIsRefusedNamingTheVariableAndTheRange) {
+  for (const std::string bad : {"-1", "120", "7a", " 7", "seven", "1.5"}) {
+    try {
+      (void)parseParticipantIdOverride(bad);
+      ADD_FAILURE() << "'" << bad << "' was accepted";
+    } catch (const core::InputError& error) {
+      const std::string what = error.what();
+      EXPECT_NE(what.find(std::string(kDdsParticipantIdEnv) + "='" + bad + "'"), std::string::npos) << what;
+      EXPECT_NE(what.find("[0, 119]"), std::string::npos) << what;
+    }
+  }
+}
+
+TEST(ParticipantOptionsTest, ParticipantIdOutsideRangeIsRefusedNamingTheRange) {
+  ParticipantOptions options;
+  options.participant_id = 120;
+  try {
+    Participant participant(options);
+    FAIL() << "participant id 120 was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_STREQ(error.what(), "DDS participant id 120 is outside [0, 119]");
   }
 }
 
