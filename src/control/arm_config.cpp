@@ -387,6 +387,17 @@ void applyScene(ArmConfig& config, const std::filesystem::path& scene_file) {
         o["base_rpy_deg"] ? r.vector<3>(o["base_rpy_deg"], "arms." + other + ".base_rpy_deg") : Eigen::Vector3d::Zero();
     config.other_world_T_base = poseFromXyzRpy(oxyz, orpy);
   }
+  // The bin stands beside the arm; a swing to it low enough must not be planned through it.
+  // A scene without `bin:` gets the simulator's default bin, which the arm does not know.
+  if (const YAML::Node bin = root["bin"]; bin && bin.IsMap() && bin["centre"] && bin["size_m"]) {
+    ArmConfig::FixedBox box;
+    box.name = "the harvest bin";
+    box.centre = r.vector<3>(bin["centre"], "bin.centre");
+    box.size = r.vector<3>(bin["size_m"], "bin.size_m");
+    if (!(box.size.minCoeff() > 0.0)) throw r.error("bin.size_m", "must be positive extents in m");
+    std::erase_if(config.fixed_boxes, [](const ArmConfig::FixedBox& b) { return b.name == "the harvest bin"; });
+    config.fixed_boxes.push_back(box);
+  }
 }
 
 }  // namespace coharvest::control

@@ -21,6 +21,8 @@ constexpr double kPi = 3.14159265358979323846;
 /// Wait step of the skills' polling loops, in the driver's clock: 50 Hz is well above what a
 /// rest or arrival check needs and cheap on a 2-core machine.
 constexpr double kPollS = 0.02;
+/// The shoulder axis is DH d1 = 0.089159 m above the Base frame (shared/data/ur5/params.md).
+constexpr double kUr5ShoulderHeightM = 0.089159;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
@@ -80,10 +82,18 @@ Eigen::Isometry3d worldTRoot(const core::RobotModel& model, const Eigen::Isometr
   return world_T_base * model.pose(zero, 0, model.linkIndex("base"));
 }
 
-planning::WorldObstacles groundOnly() {
+/// What is known without looking: the ground and the config's fixed boxes (the bin).
+planning::WorldObstacles fixedObstacles(const ArmConfig& config) {
   planning::WorldObstacles obstacles;
   obstacles.ground_plane = true;
   obstacles.ground_height_m = 0.0;
+  for (const ArmConfig::FixedBox& b : config.fixed_boxes) {
+    planning::ObstacleBox box;
+    box.world_T_box.translation() = b.centre;
+    box.size = b.size;
+    box.name = b.name;
+    obstacles.boxes.push_back(box);
+  }
   return obstacles;
 }
 
@@ -279,7 +289,7 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
       tcp_T_camera_(poses_.worldTTcp(core::JointVector6::Zero()).inverse(Eigen::Isometry) *
                     poses_.worldTCamera(core::JointVector6::Zero())),
       world_T_root_(worldTRoot(model, config.world_T_base)),
-      checker_(model, world_T_root_, groundOnly(), collisionConfig(config)),
+      checker_(model, world_T_root_, fixedObstacles(config), collisionConfig(config)),
       planner_(model, plannerConfig(config)) {
   if (config.other_world_T_base) other_world_T_root_ = worldTRoot(model, *config.other_world_T_base);
   // A STOP or a newer command must not wait for an RRT-Connect search to run out of iterations.
@@ -353,7 +363,7 @@ void ArmSkills::updateWoodObstacles() {
   // Where the arm stands is free, whatever a reading said: else the planner refuses to start.
   wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
   if (wood_applied_ && wood_map_->revision() == wood_applied_revision_ && wood_target_ == wood_applied_target_) return;
-  planning::WorldObstacles obstacles = groundOnly();
+  planning::WorldObstacles obstacles = fixedObstacles(config_);
   const std::size_t voxels = wood_map_->addTo(obstacles, wood_target_);
   obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels)";
   const auto began = std::chrono::steady_clock::now();
@@ -427,6 +437,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     return m;
   }
   m.planned = true;
+  if (!move.path.empty()) extendTrail(move.path.front());
   const double start = driver_.now();
   const double duration = move.trajectory.segments.empty() ? 0.0 : move.trajectory.duration();
   if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
@@ -435,6 +446,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     if (abort_.load()) {
       m.aborted = true;
       m.reason = what + ": aborted";
+      extendTrail(currentJoints());
       return m;
     }
     const std::optional<JointReading> j = driver_.joints();
@@ -443,6 +455,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       const bool still = !j->velocity_known || j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
       if (arrived && still) {
         m.ok = true;
+        for (std::size_t i = 1; i < move.path.size(); ++i) extendTrail(move.path[i]);
         std::ostringstream t;
         t.precision(2);
         t << std::fixed << (timings_.empty() ? "" : "; ") << what.substr(0, what.find(" (")) << " " << duration << "/"
@@ -467,6 +480,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
           << " s (largest joint error " << error << " rad)";
       }
       m.reason = s.str();
+      if (j) extendTrail(j->position);  // somewhere on the segment it was sent along
       return m;
     }
     driver_.waitFor(kPollS);
@@ -543,32 +557,36 @@ std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string
   return m;
 }
 
-ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const std::string& what) {
+ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const std::string& what,
+                                          planning::PathSearch search) {
   updateOtherArm();
   updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
-  const planning::MoveResult move = planner_.planToJoints(checker_, start, goal);
+  const planning::MoveResult move = planner_.planToJoints(checker_, start, goal, 1, search);
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   Motion m = execute(move, goal, what);
   plan_s_ = -1.0;
   return m;
 }
 
-ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
+ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
+                                        planning::PathSearch search) {
   updateOtherArm();
   updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
-  planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp);
+  planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp, 1, search);
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
-                          move.status == planning::MoveStatus::kGoalInvalid)) {
+                          move.status == planning::MoveStatus::kGoalInvalid ||
+                          (search == planning::PathSearch::kStraightOnly && move.status == planning::MoveStatus::kNoPathFound))) {
     // The roll about the view axis is free: try the wrist turned, nearest turn first.
     for (const double roll : std::span(kToolRolls).subspan(1)) {
       if (abort_.load()) break;
-      planning::MoveResult alternative = planner_.planToPose(checker_, start, turnedAboutToolAxis(world_T_tcp, roll));
+      planning::MoveResult alternative =
+          planner_.planToPose(checker_, start, turnedAboutToolAxis(world_T_tcp, roll), 1, search);
       if (alternative.planned()) {
         move = std::move(alternative);
         break;
@@ -673,6 +691,18 @@ void ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
   if (sink_) sink_(v);
 }
 
+void ArmSkills::extendTrail(const core::JointVector6& q) {
+  // A few hundred segments since a scan at most; keep the newest, which lead back.
+  constexpr std::size_t kTrailLength = 512;
+  if (!trail_.empty() && (trail_.back() - q).cwiseAbs().maxCoeff() < 1e-6) return;
+  if (trail_.size() >= kTrailLength) {
+    const std::size_t dropped = trail_.size() / 4;
+    trail_.erase(trail_.begin(), trail_.begin() + static_cast<std::ptrdiff_t>(dropped));
+    approach_began_ = approach_began_ > dropped ? approach_began_ - dropped : 0;
+  }
+  trail_.push_back(q);
+}
+
 void ArmSkills::rememberVisit(const Eigen::Vector3d& tcp, const core::JointVector6& joints) {
   // A few hundred places and looks in a run: a linear list is enough.
   constexpr std::size_t kMaxVisits = 2048;
@@ -727,6 +757,9 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
 }
 
 SkillOutcome ArmSkills::scan(const ArmTask&) {
+  trail_.clear();
+  approach_began_ = 0;
+  extendTrail(currentJoints());
   int observed = 0;
   std::vector<PerceivedFrame> seen;  // held back for confirmation when scan_min_views > 1
   std::size_t apples = 0;
@@ -887,6 +920,8 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
 
 SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   if (!task.target) return fail("APPROACH_AND_GRASP needs a target");
+  extendTrail(currentJoints());
+  approach_began_ = trail_.size();
   std::string reason;
   std::optional<PerceivedFrame> frame = stillFrame(reason);
   if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
@@ -922,8 +957,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   // from a side the arm cannot reach round; the line from the cup, which the path brought here
   // through free space, and the line from the shoulder come next.
   const Eigen::Isometry3d tcp_now = poses_.worldTTcp(currentJoints());
-  // The shoulder axis is DH d1 = 0.089159 m above the Base frame (shared/data/ur5/params.md).
-  const Eigen::Vector3d shoulder = config_.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
+  const Eigen::Vector3d shoulder = config_.world_T_base * Eigen::Vector3d(0.0, 0.0, kUr5ShoulderHeightM);
   std::vector<Eigen::Vector3d> axes{(centre - frame->world_T_camera.translation()).normalized()};
   if ((centre - tcp_now.translation()).norm() > radius) axes.push_back((centre - tcp_now.translation()).normalized());
   const Eigen::Vector3d straight = (centre - shoulder).normalized();
@@ -1064,12 +1098,35 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
   Motion to_bin;
+  // The configurations PLACE stepped back through before it could turn to the bin, in order.
+  std::vector<core::JointVector6> backed;
   if (config_.bin_drop_xyz) {
     // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
     // place matters, so the tool keeps its orientation and the move stays short.
     Eigen::Isometry3d drop = poses_.worldTTcp(left);
     drop.translation() = *config_.bin_drop_xyz;
-    to_bin = moveToPose(drop, "to the bin drop point " + fmt(drop.translation()));
+    const std::string what = "to the bin drop point " + fmt(drop.translation());
+    to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+    if (!to_bin.planned && !to_bin.aborted && poseHasFreeSolution(drop)) {
+      // The straight turn meets wood the camera saw. A detour planned from in here can swing a
+      // link through wood no camera has seen (the trunk behind the fruit: hil_kill_coordinator
+      // lost its apple so in 3 runs of 10), so back out the way the arm came in, from where
+      // the approach began, until the turn is free; plan a detour only if none is.
+      constexpr std::size_t kMostSteps = 12;
+      // Since the scan when no approach came first.
+      const std::size_t from = approach_began_ > 0 ? std::min(approach_began_, trail_.size()) : trail_.size();
+      for (std::size_t i = from; i-- > 0 && backed.size() < kMostSteps;) {
+        const core::JointVector6 q = trail_[i];
+        if ((q - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) continue;
+        const Motion step = moveToJoints(q, "back the way it came", planning::PathSearch::kStraightOnly);
+        if (step.aborted) return aborted(step.reason);
+        if (!step.ok) break;
+        backed.push_back(q);
+        to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+        if (to_bin.planned || to_bin.aborted) break;
+      }
+      if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
+    }
   } else {
     to_bin = moveToJoints(config_.bin_q, "to the bin");
   }
@@ -1080,14 +1137,21 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   if (!released) return aborted("place: aborted while releasing");
   if (!*released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
                              " s after the vacuum was switched off");
-  // The coordinator expects the arm back at the node it left.
+  // The coordinator expects the arm back at the node it left: the way it went, reversed.
+  for (auto q = backed.rbegin(); q != backed.rend(); ++q) {
+    Motion step = moveToJoints(*q, "back into the tree the way it came out", planning::PathSearch::kStraightOnly);
+    if (!step.planned && !step.aborted) step = moveToJoints(*q, "back into the tree the way it came out");
+    if (step.aborted) return aborted(step.reason);
+    if (!step.ok) return fail(step.reason);
+  }
   const Motion back = moveToJoints(left, "back from the bin");
   if (back.aborted) return aborted(back.reason);
   if (!back.ok) return fail(back.reason);
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();
-  o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero()));
+  o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
+             (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)");
   return o;
 }
 

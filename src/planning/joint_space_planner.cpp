@@ -422,7 +422,7 @@ void ArmCollisionChecker::setObstacles(const WorldObstacles& obstacles) {
       throw std::invalid_argument(out.str());
     }
     placed.push_back({std::make_shared<fcl::Boxd>(box.size), box.world_T_box, 0.5 * box.size.norm()});
-    names.push_back("box " + std::to_string(names.size()));
+    names.push_back(box.name.empty() ? "box " + std::to_string(names.size()) : box.name);
   }
   for (const ObstacleSphere& sphere : obstacles.spheres) {
     if (!(sphere.radius > 0.0 && std::isfinite(sphere.radius)) || !sphere.centre.allFinite()) {
@@ -803,7 +803,8 @@ JointSpacePlanner::JointSpacePlanner(const core::RobotModel& model, JointSpacePl
 }
 
 MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
-                                         const Eigen::Isometry3d& world_T_tip, std::uint32_t seed) const {
+                                         const Eigen::Isometry3d& world_T_tip, std::uint32_t seed,
+                                         PathSearch search) const {
   const Eigen::Isometry3d base_T_tip = (checker.worldTRoot() * root_T_ik_base_).inverse() * world_T_tip;
   const std::vector<core::JointVector6> solutions = ik_.solveNear(base_T_tip, start);
   if (solutions.empty()) {
@@ -820,7 +821,7 @@ MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, con
   for (const core::JointVector6& goal : solutions) {
     const StateValidity v = checker.check(goal);
     if (v == StateValidity::kValid) {
-      return planToJoints(checker, start, goal, seed);
+      return planToJoints(checker, start, goal, seed, search);
     }
     refused.push_back(checker.explain(goal).describe());
   }
@@ -832,7 +833,8 @@ MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, con
 }
 
 MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
-                                           const core::JointVector6& goal, std::uint32_t seed) const {
+                                           const core::JointVector6& goal, std::uint32_t seed,
+                                           PathSearch search) const {
   MoveResult result;
   if (checker.model().dof() != 6) {
     throw std::invalid_argument("JointSpacePlanner: the checker's model has " + std::to_string(checker.model().dof()) +
@@ -850,9 +852,17 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
   }
 
   std::vector<core::JointVector6> path;
-  if (checker.checkMotion(start, goal).valid) {
+  if (const MotionCheck straight = checker.checkMotion(start, goal); straight.valid) {
     path = {start, goal};
     result.direct = true;
+  } else if (search == PathSearch::kStraightOnly) {
+    result.status = MoveStatus::kNoPathFound;
+    std::ostringstream out;
+    out.precision(0);
+    out << "the straight move is refused " << std::fixed << 100.0 * straight.failure_fraction << " % of the way ("
+        << toString(straight.first_failure) << ") and no detour was allowed";
+    result.reason = out.str();
+    return result;
   } else {
     const int dof = 6;
     auto space = std::make_shared<ob::RealVectorStateSpace>(dof);

@@ -130,6 +130,14 @@ struct ArmConfig {
   /// World pose of the other arm's Base frame (from the scene's arms.<other role>; the same
   /// UR5 model). Unset: motions are not checked against the other arm.
   std::optional<Eigen::Isometry3d> other_world_T_base;
+  /// Fixed things every motion is checked against besides the ground: the scene's harvest bin
+  /// (applyScene). World-axis-aligned boxes.
+  struct FixedBox {
+    std::string name;  ///< as a refusal names it ("the harvest bin")
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    Eigen::Vector3d size = Eigen::Vector3d::Zero();  ///< full extents, m
+  };
+  std::vector<FixedBox> fixed_boxes;
   core::JointVector6 initial_q = core::JointVector6::Zero();  ///< informational; the driver reports the real joints
   DetectorSettings detector;
   std::vector<core::JointVector6> scan_viewpoints;  ///< rad (the file gives degrees)

@@ -144,8 +144,10 @@ class ArmSkills {
     bool planned = false;  ///< a trajectory was sent (false: IK or the planner refused the goal)
     std::string reason;
   };
-  [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what);
-  [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
+  [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
+                                    planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
+  [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
+                                  planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
   /// The scan's move to a looked-at view: the collision-free IK solution nearest the current
   /// joints (the camera's roll is part of the view, so unlike moveToPose no other roll is
   /// tried), then the checked planner.
@@ -214,6 +216,14 @@ class ArmSkills {
   void rememberVisit(const Eigen::Vector3d& tcp, const core::JointVector6& joints);
   /// Every remembered configuration at `tcp` (within a centimetre), oldest first.
   [[nodiscard]] std::vector<VisitedNode> visitsAt(const Eigen::Vector3d& tcp) const;
+  /// Where the arm has moved, as the ends of the straight joint segments it went along, oldest
+  /// first, since the last SCAN began (the scan's views stand outside the canopy): a way back
+  /// known to be free in the world, not only in the map. PLACE backs out along it when the
+  /// straight move to the bin meets wood: a detour planned from inside the canopy can swing a
+  /// link through wood no camera has looked at.
+  std::vector<core::JointVector6> trail_;
+  std::size_t approach_began_ = 0;  ///< trail_'s size when the last APPROACH_AND_GRASP began
+  void extendTrail(const core::JointVector6& q);
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;

@@ -19,6 +19,7 @@ namespace coharvest::planning {
 struct ObstacleBox {
   Eigen::Isometry3d world_T_box = Eigen::Isometry3d::Identity();  ///< box centre and axes
   Eigen::Vector3d size = Eigen::Vector3d::Zero();                 ///< full extents (m)
+  std::string name{};  ///< as a refusal names it; empty: "box <index>"
 };
 
 struct ObstacleSphere {
@@ -232,6 +233,14 @@ enum class MoveStatus : std::uint8_t {
   kValidationFailed, ///< the final path failed the dense re-check (never returned)
   kCancelled         ///< the owner's cancellation (a STOP, a newer command) ended the search
 };
+
+/// How far a move may stray from the straight joint move.
+enum class PathSearch : std::uint8_t {
+  kStraightOrRrt,  ///< the straight move when free, else RRT-Connect
+  /// Only the straight move (kNoPathFound when it collides): for moves that must keep to
+  /// space the arm has seen, where a detour could pass through wood no camera has looked at.
+  kStraightOnly
+};
 [[nodiscard]] std::string_view toString(MoveStatus status);
 
 struct MoveResult {
@@ -266,11 +275,12 @@ class JointSpacePlanner {
   /// Move to `world_T_tip` (pose of the tip frame in the world), the arm standing where the
   /// checker places it. Deterministic for a given seed.
   [[nodiscard]] MoveResult planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
-                                      const Eigen::Isometry3d& world_T_tip,
-                                      std::uint32_t seed = 1) const;
+                                      const Eigen::Isometry3d& world_T_tip, std::uint32_t seed = 1,
+                                      PathSearch search = PathSearch::kStraightOrRrt) const;
   /// Move to a joint configuration.
   [[nodiscard]] MoveResult planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
-                                        const core::JointVector6& goal, std::uint32_t seed = 1) const;
+                                        const core::JointVector6& goal, std::uint32_t seed = 1,
+                                        PathSearch search = PathSearch::kStraightOrRrt) const;
 
  private:
   core::RobotModel model_;

@@ -1,7 +1,10 @@
 #include "coharvest/control/arm_config.hpp"
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -145,6 +148,27 @@ TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {
   EXPECT_NEAR(c.world_T_base.translation().x(), -1.56, 1e-12);
   EXPECT_NEAR(c.world_T_base.translation().y(), 0.36, 1e-12);
   EXPECT_NEAR(c.initial_q[0], 101.2 * 3.14159265358979323846 / 180.0, 1e-12);
+  // The scene's bin (centre [-0.34, -0.72, 0.15], 0.4 x 0.4 x 0.3 m) becomes a fixed obstacle,
+  // once, however often the scene is applied.
+  applyScene(c, std::filesystem::path(COHARVEST_SOURCE_DIR) / "sim" / "scenes" / "paper_two_apples.yaml");
+  ASSERT_EQ(c.fixed_boxes.size(), 1U);
+  EXPECT_EQ(c.fixed_boxes[0].name, "the harvest bin");
+  EXPECT_NEAR((c.fixed_boxes[0].centre - Eigen::Vector3d(-0.34, -0.72, 0.15)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((c.fixed_boxes[0].size - Eigen::Vector3d(0.4, 0.4, 0.3)).norm(), 0.0, 1e-12);
+}
+
+TEST(ArmConfigTest, ABinWithoutPositiveSizeIsRefusedNamingTheField) {
+  const std::filesystem::path scene = std::filesystem::temp_directory_path() /
+                                      ("coharvest_bad_bin_scene_" + std::to_string(::getpid()) + ".yaml");
+  std::ofstream(scene) << "arms:\n  grasp: {base_xyz: [-0.6, -0.36, 1.0]}\nbin: {centre: [0, 0, 0.1], size_m: [0.4, 0, 0.3]}\n";
+  ArmConfig c = parseArmConfig(kValid, "arm.yaml");
+  try {
+    applyScene(c, scene);
+    ADD_FAILURE() << "a bin of zero width was accepted";
+  } catch (const core::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bin.size_m"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(scene);
 }
 
 const std::string kViews = R"(

@@ -2,6 +2,8 @@
 // becomes an obstacle of its next motions.
 #include <gtest/gtest.h>
 
+#include <optional>
+
 #include "coharvest/control/arm_skills.hpp"
 #include "coharvest/core/resource_paths.hpp"
 #include "fake_arm_driver.hpp"
@@ -15,22 +17,27 @@ using testing::FakeFramePerception;
 using testing::deg;
 using testing::kDeg;
 
-/// Every frame shows bark filling the view `wall_mm` in front of the camera (a trunk right
-/// before the cup).
+/// Every frame shows bark `wall_mm` in front of the camera from image column `first_column`
+/// rightwards (all of it by default: a trunk right before the cup); the rest has no depth.
 class FakeWoodWallDriver : public FakeArmDriver {
  public:
-  FakeWoodWallDriver(const core::JointVector6& q0, std::uint16_t wall_mm) : FakeArmDriver(q0), wall_mm_(wall_mm) {}
+  FakeWoodWallDriver(const core::JointVector6& q0, std::uint16_t wall_mm, int first_column = 0)
+      : FakeArmDriver(q0), wall_mm_(wall_mm), first_column_(first_column) {}
   std::shared_ptr<const CameraFrame> newestFrame() const override {
     const std::shared_ptr<const CameraFrame> plain = FakeArmDriver::newestFrame();
     if (!plain) return plain;
     auto frame = std::make_shared<CameraFrame>(*plain);
-    frame->bgr = cv::Mat(frame->intrinsics.height, frame->intrinsics.width, CV_8UC3, cv::Scalar(66, 77, 89));
-    frame->depth_mm = cv::Mat(frame->intrinsics.height, frame->intrinsics.width, CV_16UC1, cv::Scalar(wall_mm_));
+    const int w = frame->intrinsics.width;
+    const int h = frame->intrinsics.height;
+    frame->bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(66, 77, 89));
+    frame->depth_mm = cv::Mat(h, w, CV_16UC1, cv::Scalar(0));
+    frame->depth_mm.colRange(std::min(first_column_, w), w).setTo(cv::Scalar(wall_mm_));
     return frame;
   }
 
  private:
   std::uint16_t wall_mm_;
+  int first_column_;
 };
 
 ArmConfig graspConfig(bool wood_map) {
@@ -47,10 +54,11 @@ ArmConfig graspConfig(bool wood_map) {
 }
 
 struct WoodRig {
-  explicit WoodRig(bool wood_map)
-      : config(graspConfig(wood_map)),
+  explicit WoodRig(bool wood_map, std::uint16_t wall_mm = 300) : WoodRig(graspConfig(wood_map), wall_mm, 0) {}
+  WoodRig(ArmConfig config_in, std::uint16_t wall_mm, int first_column)
+      : config(std::move(config_in)),
         model(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"))),
-        driver(config.initial_q, 300),
+        driver(config.initial_q, wall_mm, first_column),
         perception(CameraPoseModel(model, config.world_T_base)),
         source(driver, perception),
         skills(driver, source, model, config, core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0}, {}) {}
@@ -88,6 +96,93 @@ TEST(ArmSkillsWoodTest, WithoutTheMapTheSameMoveIsPlanned) {
   EXPECT_EQ(rig.skills.woodMap(), nullptr);
   const SkillOutcome through = rig.skills.run(intoTheWall(rig.skills, rig.config.initial_q));
   EXPECT_TRUE(through.succeeded()) << through.reason;
+}
+
+/// A Grasp arm that scanned from its start pose, backed off 0.15 m along the tool and moved
+/// back in: its trail leads out, as from an apple in the canopy. `post`: a fixed box in the way.
+struct InAndOutRig {
+  InAndOutRig(const Eigen::Vector3d& drop, std::optional<Eigen::Vector3d> post)
+      : rig(configFor(drop, post), 0, 0), poses(rig.model, rig.config.world_T_base) {
+    EXPECT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+    EXPECT_TRUE(rig.skills.run(ArmTask{2, SkillKind::kRetreat, {}, std::nullopt, 0.0}).succeeded());
+    outside = rig.driver.joints()->position;
+    const Eigen::Vector3d in = poses.worldTTcp(rig.config.initial_q).translation();
+    EXPECT_TRUE(rig.skills.run(ArmTask{3, SkillKind::kMoveAlong, {in}, std::nullopt, 0.0}).succeeded());
+    rig.driver.seals = [](const core::JointVector6&) { return true; };
+    rig.driver.setVacuum(true);
+  }
+  static ArmConfig configFor(const Eigen::Vector3d& drop, std::optional<Eigen::Vector3d> post) {
+    ArmConfig c = graspConfig(false);
+    c.bin_drop_xyz = drop;
+    if (post) c.fixed_boxes.push_back({"a post", *post, Eigen::Vector3d(0.08, 0.08, 0.08)});
+    return c;
+  }
+  WoodRig rig;
+  CameraPoseModel poses;
+  core::JointVector6 outside;
+};
+
+const Eigen::Vector3d kDrop(-0.385, -0.72, 1.20);  // the shipped grasp_arm.yaml's
+/// Beside the cup at the "in" pose (TCP (-0.47, -0.145, 1.45)): the straight turn towards the
+/// bin from there sweeps the tool through it, the turn from 0.15 m further back does not.
+const Eigen::Vector3d kPost(-0.45, -0.30, 1.45);
+
+TEST(ArmSkillsWoodTest, PlaceBacksOutTheWayItCameWhenTheStraightMoveToTheBinIsBlocked) {
+  InAndOutRig in(kDrop, kPost);
+  WoodRig& rig = in.rig;
+  const core::JointVector6 left = rig.driver.joints()->position;
+  std::optional<Eigen::Vector3d> released_at;
+  rig.driver.on_wait = [&](double) {
+    if (!released_at && !rig.driver.vacuum_commands.empty() && !rig.driver.vacuum_commands.back()) {
+      released_at = in.poses.worldTTcp(rig.driver.joints()->position).translation();
+    }
+  };
+  const std::size_t sent = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("backed out 1 step(s) the way it came first"), std::string::npos) << outcome.reason;
+  ASSERT_TRUE(released_at.has_value());
+  EXPECT_LT((*released_at - kDrop).norm(), 0.01);
+  // Out to where it came from, straight to the bin, straight back, and in again: every move
+  // one straight segment, none a detour through space no camera looked at.
+  const auto& t = rig.driver.trajectories;
+  ASSERT_EQ(t.size(), sent + 4);
+  for (std::size_t i = sent; i < t.size(); ++i) EXPECT_EQ(t[i].segments.size(), 1U) << "move " << i - sent;
+  EXPECT_LT((t[sent].segments.back().to - in.outside).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((t[sent + 2].segments.back().to - in.outside).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+  EXPECT_LT((rig.driver.joints()->position - left).cwiseAbs().maxCoeff(), 0.02);
+}
+
+TEST(ArmSkillsWoodTest, PlaceGoesStraightToTheBinWhenNothingIsInTheWay) {
+  InAndOutRig in(kDrop, std::nullopt);
+  const std::size_t sent = in.rig.driver.trajectories.size();
+  const SkillOutcome outcome = in.rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_EQ(outcome.reason.find("the way it came"), std::string::npos) << outcome.reason;
+  EXPECT_EQ(in.rig.driver.trajectories.size(), sent + 2);
+}
+
+TEST(ArmSkillsWoodTest, ADropPointWithoutIkFailsWhereTheArmStands) {
+  InAndOutRig in(Eigen::Vector3d(-0.30, -0.30, 1.45), kPost);  // no IK solution within the limits
+  const std::size_t sent = in.rig.driver.trajectories.size();
+  const SkillOutcome outcome = in.rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_FALSE(outcome.succeeded());
+  EXPECT_NE(outcome.reason.find("no IK solution"), std::string::npos) << outcome.reason;
+  EXPECT_EQ(in.rig.driver.trajectories.size(), sent);  // it did not back out for nothing
+  EXPECT_TRUE(in.rig.driver.gripper()->holding);
+}
+
+TEST(ArmSkillsWoodTest, AFixedBoxIsNamedWhenItBlocksAMove) {
+  const ArmConfig plain = graspConfig(false);
+  const WoodRig probe(plain, 0, 0);
+  const Eigen::Isometry3d tcp = probe.skills.poses().worldTTcp(plain.initial_q);
+  // A post 0.1 m ahead of the cup, on the line of a move 0.15 m along the tool.
+  WoodRig rig(InAndOutRig::configFor(kDrop, tcp.translation() + 0.1 * tcp.linear().col(2)), 0, 0);
+  const SkillOutcome into = rig.skills.run(
+      ArmTask{1, SkillKind::kMoveAlong, {tcp.translation() + 0.15 * tcp.linear().col(2)}, std::nullopt, 0.0});
+  EXPECT_FALSE(into.succeeded());
+  EXPECT_NE(into.reason.find("touches a post"), std::string::npos) << into.reason;
 }
 
 }  // namespace

@@ -165,6 +165,26 @@ TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
   for (std::size_t i = 0; i < again.path.size(); ++i) EXPECT_TRUE(again.path[i].isApprox(result.path[i]));
 }
 
+TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeeded) {
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  const JointSpacePlanner planner(model_);
+  const MoveResult refused = planner.planToJoints(checker, left_, right_, 7, PathSearch::kStraightOnly);
+  EXPECT_FALSE(refused.planned());
+  EXPECT_EQ(refused.status, MoveStatus::kNoPathFound);
+  EXPECT_TRUE(refused.path.empty());
+  EXPECT_NE(refused.reason.find("no detour was allowed"), std::string::npos) << refused.reason;
+  EXPECT_NE(refused.reason.find(std::string(toString(StateValidity::kObstacleCollision))), std::string::npos)
+      << refused.reason;
+  // The same move with nothing in the way is the straight one.
+  const ArmCollisionChecker open(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
+  const MoveResult straight = planner.planToJoints(open, left_, right_, 7, PathSearch::kStraightOnly);
+  ASSERT_TRUE(straight.planned()) << straight.reason;
+  EXPECT_TRUE(straight.direct);
+}
+
 TEST_F(JointSpacePlannerTest, MovesThatCannotBeValidatedAreRefusedWithAReason) {
   WorldObstacles obstacles;
   const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
