@@ -23,6 +23,10 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kPollS = 0.02;
 /// The shoulder axis is DH d1 = 0.089159 m above the Base frame (shared/data/ur5/params.md).
 constexpr double kUr5ShoulderHeightM = 0.089159;
+/// How far off, as a share of the range, a range from the pinhole model (nominal diameter over
+/// box size) may be: camera_faults, every apple's depth holed, placed apples 4-8 cm too deep from
+/// ~0.27 m at the pre-grasp pose (boxes clipped by leaves, and apples unlike the nominal one).
+constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
@@ -722,9 +726,21 @@ std::vector<ArmSkills::VisitedNode> ArmSkills::visitsAt(const Eigen::Vector3d& t
 
 const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
   const LocatedApple* best = nullptr;
-  double best_distance = config_.grasp.target_gate_m;
+  const double gate = config_.grasp.target_gate_m;
+  double best_distance = gate;
   for (const LocatedApple& apple : frame.apples) {
-    const double d = (apple.position_world - target).norm();
+    double d = (apple.position_world - target).norm();
+    if (apple.method == perception::LocalizationMethod::kPinhole) {
+      // The pinhole model's bearing is good, its range is not: gate the two apart, the range
+      // by its own uncertainty.
+      const Eigen::Vector3d camera = frame.world_T_camera.translation();
+      const double range = (apple.position_world - camera).norm();
+      const Eigen::Vector3d ray = (apple.position_world - camera) / std::max(range, 1e-9);
+      const Eigen::Vector3d offset = apple.position_world - target;
+      const double along = offset.dot(ray);
+      const double across = (offset - along * ray).norm();
+      d = std::hypot(across, along * gate / std::max(gate, kPinholeRangeShare * range));
+    }
     if (d <= best_distance) {
       best = &apple;
       best_distance = d;
@@ -952,6 +968,9 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   }
   Eigen::Vector3d centre = seen->position_world;
   double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m : seen->diameter_m);
+  // How the last look placed the apple, and from how far.
+  bool by_pinhole = seen->method == perception::LocalizationMethod::kPinhole;
+  double look_range = (centre - frame->world_T_camera.translation()).norm();
   // Approach along the camera's line of sight: the side of the apple the camera sees is free.
   // At the end of an In-Image path the camera (8.5 cm off the tool axis) may look at the apple
   // from a side the arm cannot reach round; the line from the cup, which the path brought here
@@ -1022,27 +1041,40 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     }
     const double moved = (again->position_world - centre).norm();
     centre = again->position_world;
+    by_pinhole = again->method == perception::LocalizationMethod::kPinhole;
+    look_range = (centre - live->world_T_camera.translation()).norm();
     if (task.target_diameter_m <= 0.0) radius = 0.5 * again->diameter_m;
     if (moved < config_.grasp.servo_converged_m) break;
   }
+  // An apple the pinhole model placed is felt for from before its located surface: its range is
+  // the uncertain part (kPinholeRangeShare), and a cup that starts behind the skin pushes the
+  // apple away instead of sealing.
+  const double before = by_pinhole && config_.grasp.seal_search_m > 0.0
+                            ? std::clamp(kPinholeRangeShare * look_range, 0.01, 0.1)
+                            : 0.0;
   Eigen::Isometry3d contact =
-      lookAtPose(centre - axis * (radius + config_.grasp.contact_offset_m), centre, reference);
+      lookAtPose(centre - axis * (radius + config_.grasp.contact_offset_m + before), centre, reference);
   const Motion touch = moveToPose(contact, "contact " + fmt(contact.translation()));
   if (touch.aborted) return aborted(touch.reason);
   if (!touch.ok) return fail(touch.reason);
   driver_.setVacuum(true);
-  std::optional<bool> sealed = waitForGripper(driver_, abort_, true, config_.grasp.grip_timeout_s);
+  // Started short of the skin on purpose: no point waiting the full seal time there.
+  std::optional<bool> sealed =
+      waitForGripper(driver_, abort_, true, before > 0.0 ? std::min(0.5, config_.grasp.grip_timeout_s) : config_.grasp.grip_timeout_s);
   // Feeling for the skin: the range of an apple placed by the pinhole model alone is centimetres
   // off, the direction much less; a vacuum cup seals once it touches, so creep along the axis.
   std::string crept;
-  for (double advanced = 0.01; sealed == false && advanced <= config_.grasp.seal_search_m + 1e-9; advanced += 0.01) {
+  for (double advanced = 0.01; sealed == false && advanced <= before + config_.grasp.seal_search_m + 1e-9;
+       advanced += 0.01) {
     Eigen::Isometry3d deeper = contact;
     deeper.translation() += axis * 0.01;
     const Motion step = moveToPose(deeper, "creep " + fmt(deeper.translation()));
     if (step.aborted) return aborted(step.reason);
     if (!step.ok) break;
     contact = deeper;
-    crept = ", " + std::to_string(static_cast<int>(std::lround(advanced * 100.0))) + " cm past the located surface";
+    const long past_cm = std::lround((advanced - before) * 100.0);
+    crept = ", " + std::to_string(std::labs(past_cm)) + " cm " + (past_cm < 0 ? "before" : "past") +
+            " the located surface" + (before > 0.0 ? " (range by the pinhole model)" : "");
     sealed = waitForGripper(driver_, abort_, true, std::min(0.5, config_.grasp.grip_timeout_s));
   }
   if (!sealed) return aborted("approach: aborted while sealing");

@@ -355,6 +355,32 @@ TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanL
   EXPECT_NE(refused.reason.find("did not seal"), std::string::npos) << refused.reason;
 }
 
+TEST(ArmSkillsTest, AnAppleThePinholeModelPlacesTooDeepIsFoundAndFeltForFromBeforeItsSurface) {
+  // No depth on the apple: every look places it a quarter too deep along the camera ray (8 cm
+  // at the pre-grasp pose), beyond the 8 cm gate and far past its skin.
+  ArmConfig config = graspConfig();
+  config.grasp.seal_search_m = 0.03;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.perception.pinhole_range_scale = 1.25;
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  double closest = 1.0;
+  bool pushed = false;  // the cup went behind the true skin (it would push the apple away)
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    const double d = (poses.worldTTcp(q).translation() - kAppleA).norm();
+    closest = std::min(closest, d);
+    pushed = pushed || d < 0.04 - 0.012;
+    return std::abs(d - 0.04) <= 0.012;
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{12, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_FALSE(pushed) << "the cup came within " << closest << " m of the centre";
+  EXPECT_NE(outcome.reason.find("before the located surface (range by the pinhole model)"), std::string::npos)
+      << outcome.reason;
+
+}
+
 TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
   Rig rig;
   rig.perception.apples = {kAppleA};

@@ -142,12 +142,21 @@ class FakeFramePerception : public FramePerception {
       a.diameter_m = diameter_m;
       a.confidence = 0.9;
       a.method = perception::LocalizationMethod::kDepth;
+      if (pinhole_range_scale > 0.0) {
+        // Placed by the pinhole model with a range off by this factor, along the camera ray.
+        const Eigen::Vector3d camera = out.world_T_camera.translation();
+        a.position_world = camera + pinhole_range_scale * (p - camera);
+        a.method = perception::LocalizationMethod::kPinhole;
+      }
       out.apples.push_back(a);
     }
     return out;
   }
   std::vector<Eigen::Vector3d> apples;
   double diameter_m = 0.08;  ///< what depth measures across every listed apple
+  /// > 0: no depth on the apples; each is placed by the pinhole model at this multiple of its
+  /// true range (1.25: a quarter too deep).
+  double pinhole_range_scale = 0.0;
   /// When set and true for a frame's joints, that frame shows no apple (an occluding leaf).
   std::function<bool(const core::JointVector6&)> hidden_at;
   int calls = 0;
