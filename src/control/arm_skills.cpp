@@ -1164,11 +1164,16 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   }
   if (to_bin.aborted) return aborted(to_bin.reason);
   if (!to_bin.ok) return fail(to_bin.reason);
+  // An apple knocked off the cup on the way is not in the bin: say so, after going back.
+  const std::optional<GripperReading> carried = driver_.gripper();
+  const bool lost = carried && !carried->holding;
   driver_.setVacuum(false);
-  const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
-  if (!released) return aborted("place: aborted while releasing");
-  if (!*released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
-                             " s after the vacuum was switched off");
+  if (!lost) {
+    const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
+    if (!released) return aborted("place: aborted while releasing");
+    if (!*released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
+                               " s after the vacuum was switched off");
+  }
   // The coordinator expects the arm back at the node it left: the way it went, reversed.
   for (auto q = backed.rbegin(); q != backed.rend(); ++q) {
     Motion step = moveToJoints(*q, "back into the tree the way it came out", planning::PathSearch::kStraightOnly);
@@ -1179,6 +1184,12 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   const Motion back = moveToJoints(left, "back from the bin");
   if (back.aborted) return aborted(back.reason);
   if (!back.ok) return fail(back.reason);
+  if (lost) {
+    SkillOutcome o = fail("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
+                          "drop point); back at " + fmt(tcpNow().value_or(Eigen::Vector3d::Zero())));
+    o.reached_location = tcpNow();
+    return o;
+  }
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();

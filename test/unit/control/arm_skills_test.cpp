@@ -493,6 +493,24 @@ TEST(ArmSkillsTest, PlaceAtADropPointReleasesThereWithTheToolAsItWas) {
   EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
 }
 
+TEST(ArmSkillsTest, AnAppleLostOnTheWayToTheBinIsAFailedPlaceAndTheArmStillComesBack) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  Rig rig(config);
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  ASSERT_TRUE(rig.driver.gripper()->holding);
+  // Knocked off the cup half way to the bin (a branch the held apple met).
+  rig.driver.loses = [&](const core::JointVector6& q) { return poses.worldTTcp(q).translation().y() < -0.4; };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{13, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_EQ(outcome.result, SkillResult::kFailed);
+  EXPECT_NE(outcome.reason.find("lost on the way to the bin"), std::string::npos) << outcome.reason;
+  EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
+  ASSERT_FALSE(rig.driver.vacuum_commands.empty());
+  EXPECT_FALSE(rig.driver.vacuum_commands.back());
+}
+
 TEST(ArmSkillsTest, RetreatBacksAwayAlongTheToolAxis) {
   Rig rig;
   const CameraPoseModel poses(rig.model, rig.config.world_T_base);

@@ -95,6 +95,7 @@ class FakeArmDriver : public ArmDriver {
     }
     // A cup with the vacuum on seals when it comes to touch the skin, not only where it was switched on.
     if (vacuum_ && !holding_ && seals && seals(q_)) holding_ = true;
+    if (holding_ && loses && loses(q_)) holding_ = false;
     if (on_wait) on_wait(now_);
   }
 
@@ -105,6 +106,8 @@ class FakeArmDriver : public ArmDriver {
   int holds = 0;
   /// Decides whether vacuum on at joints q seals an apple.
   std::function<bool(const core::JointVector6&)> seals;
+  /// When set and true at the joints, a held apple comes off the cup (knocked off on the way).
+  std::function<bool(const core::JointVector6&)> loses;
   /// Called after every wait with the new time (e.g. to request an abort mid-command).
   std::function<void(double)> on_wait;
   /// True where an obstacle the planner does not know stops the arm (nullptr: nothing does).
