@@ -163,6 +163,25 @@ class CollisionLog {
   std::size_t seen_ = 0;
 };
 
+/// One line per apple knocked off its stem or lost by a cup, for telling drops apart.
+class AppleLossLog {
+ public:
+  void logNew(const SimWorld& world, std::ostream& out) {
+    const std::vector<AppleLossEvent> events = world.appleLossesSince(seen_);
+    for (const AppleLossEvent& e : events) {
+      ++seen_;
+      out << "coharvest_sim: apple " << e.apple_id + 1 << " " << e.what << ": t=" << fixed(e.time_s, 2) << " s, "
+          << fixed(e.force_n, 1) << " N";
+      if (e.arm) out << " on the " << armRoleName(*e.arm) << " arm's cup" << (e.stem_intact ? ", stem intact" : ", stem broken");
+      out << "\n";
+    }
+    if (!events.empty()) out << std::flush;
+  }
+
+ private:
+  std::size_t seen_ = 0;
+};
+
 void checkRate(const char* option, double hz, bool may_be_zero) {
   if (!std::isfinite(hz) || hz < 0.0 || (!may_be_zero && hz == 0.0) || hz > 10000.0) {
     throw std::invalid_argument(std::string(option) + " is " + std::to_string(hz) + " Hz; it must lie in " +
@@ -344,6 +363,7 @@ struct SimNode::Impl {
   RealTimeFactorMeter rtf_meter;
   std::uint64_t joint_states_published = 0;
   CollisionLog collision_log;
+  AppleLossLog apple_loss_log;
 
   Impl(const SceneDescription& scene, const core::RobotModel& model_in, core::D435CameraModel camera,
        SimNodeOptions options_in, std::ostream& log_in)
@@ -742,6 +762,7 @@ struct SimNode::Impl {
       }
       world.step(step);
       collision_log.logNew(world, std::cerr);
+      apple_loss_log.logNew(world, std::cerr);
       const double t = world.time();
       rtf_meter.sample(t, wall_now());
       publishDue(t);

@@ -755,6 +755,9 @@ struct SimWorld::Impl {
         const double force = vec(apple.stem_feedback.f1).norm();
         apple.stem_overload = force > scene.stem_break_force_n ? apple.stem_overload + 1 : 0;
         if (apple.stem_overload >= kOverloadSteps) {
+          if (apple.held_by < 0) {
+            truth.apple_losses.push_back({time, static_cast<int>(i), "knocked off its stem", force, std::nullopt, false});
+          }
           dJointDestroy(apple.stem);
           apple.stem = nullptr;
           apple.state = apple.held_by >= 0 ? AppleState::kPicked : AppleState::kDropped;
@@ -779,6 +782,11 @@ struct SimWorld::Impl {
         const double force = vec(arm.suction_feedback.f1).norm();
         arm.suction_overload = force > config.suction_force_limit_n ? arm.suction_overload + 1 : 0;
         if (arm.suction_overload >= kOverloadSteps) {
+          if (arm.held_apple) {
+            const AppleBody& held = apples[static_cast<std::size_t>(*arm.held_apple)];
+            truth.apple_losses.push_back({time, *arm.held_apple, "seal gave way", force,
+                                          kArmRoles[static_cast<std::size_t>(a)], held.stem != nullptr});
+          }
           releaseArm(a);
         }
       }
@@ -859,6 +867,7 @@ struct SimWorld::Impl {
     out.time_s = time;
     out.collision_count = truth.collision_count;
     out.collisions = truth.collisions;
+    out.apple_losses = truth.apple_losses;
     out.apples.resize(apples.size());
     for (std::size_t i = 0; i < apples.size(); ++i) {
       AppleTruth& t = out.apples[i];
@@ -968,6 +977,13 @@ GroundTruth SimWorld::groundTruth() const { return impl_->snapshot(); }
 
 std::vector<CollisionEvent> SimWorld::collisionsSince(std::size_t first) const {
   const std::vector<CollisionEvent>& all = impl_->truth.collisions;
+  if (first >= all.size()) {
+    return {};
+  }
+  return {all.begin() + static_cast<std::ptrdiff_t>(first), all.end()};
+}
+std::vector<AppleLossEvent> SimWorld::appleLossesSince(std::size_t first) const {
+  const std::vector<AppleLossEvent>& all = impl_->truth.apple_losses;
   if (first >= all.size()) {
     return {};
   }

@@ -73,6 +73,14 @@ TEST(SimWorld, PulledAt40NItDetachesBelow20NItStays) {
   pulled.setAppleExternalForce(0, Eigen::Vector3d(25.0, 0.0, -31.2));  // |F| = 40 N, down and away
   pulled.step(0.2);
   EXPECT_EQ(pulled.groundTruth().apples[0].state, AppleState::kDropped);
+  // Recorded as knocked off, with the load that broke the stem.
+  const std::vector<AppleLossEvent> losses = pulled.appleLossesSince(0);
+  ASSERT_EQ(losses.size(), 1U);
+  EXPECT_EQ(losses[0].apple_id, 0);
+  EXPECT_EQ(losses[0].what, "knocked off its stem");
+  EXPECT_GT(losses[0].force_n, 20.0);
+  EXPECT_FALSE(losses[0].arm.has_value());
+  EXPECT_TRUE(pulled.appleLossesSince(1).empty());
   pulled.setAppleExternalForce(0, Eigen::Vector3d::Zero());
   pulled.step(1.0);
   // It fell to the ground (radius 4 cm).
@@ -91,6 +99,27 @@ TEST(SimWorld, StemBreakForceComesFromTheScene) {
   world.setAppleExternalForce(0, Eigen::Vector3d(0.0, 0.0, -40.0));
   world.step(0.5);
   EXPECT_EQ(world.groundTruth().apples[0].state, AppleState::kHanging);
+}
+
+TEST(SimWorld, ASealOverloadedPastTheSuctionLimitGivesWayAndIsRecorded) {
+  const SceneDescription probe = sceneWith({});
+  const Eigen::Isometry3d tcp = initialTcp(probe);
+  const Eigen::Vector3d centre = tcp.translation() + 0.042 * tcp.linear().col(2);
+  SimWorld world(sceneWith({centre}), ur5(), SimWorldConfig{}, camera160());
+  world.step(0.02);
+  ASSERT_EQ(world.grasp(ArmRole::kGrasp).status, GraspStatus::kGrasped);
+  // 80 N pulling the apple off the cup, past the stem's 20 N and the cup's 50 N.
+  world.setAppleExternalForce(0, 80.0 * tcp.linear().col(2));
+  world.step(0.2);
+  EXPECT_FALSE(world.heldApple(ArmRole::kGrasp).has_value());
+  const std::vector<AppleLossEvent> losses = world.appleLossesSince(0);
+  ASSERT_FALSE(losses.empty());
+  const AppleLossEvent& last = losses.back();
+  EXPECT_EQ(last.what, "seal gave way");
+  EXPECT_EQ(last.apple_id, 0);
+  ASSERT_TRUE(last.arm.has_value());
+  EXPECT_EQ(*last.arm, ArmRole::kGrasp);
+  EXPECT_GT(last.force_n, SimWorldConfig{}.suction_force_limit_n);
 }
 
 TEST(SimWorld, GripperGraspsWhenAlignedAndPicksByPulling) {
@@ -120,6 +149,7 @@ TEST(SimWorld, GripperGraspsWhenAlignedAndPicksByPulling) {
   const Eigen::Isometry3d tcp_now = world.tcpPose(ArmRole::kGrasp);
   EXPECT_NEAR((truth.apples[0].position - tcp_now.translation()).norm(), r + 0.002, 0.01);
   EXPECT_GT((truth.apples[0].position - centre).norm(), 0.05);
+  EXPECT_TRUE(world.appleLossesSince(0).empty());  // a pick is not a loss
 
   world.release(ArmRole::kGrasp);
   EXPECT_FALSE(world.heldApple(ArmRole::kGrasp).has_value());

@@ -100,12 +100,26 @@ struct CollisionEvent {
   std::string other;
 };
 
+/// An apple coming off its stem or off a cup other than by a pick: the events a drop count is
+/// made of, for finding out why apples drop.
+struct AppleLossEvent {
+  double time_s = 0.0;
+  int apple_id = 0;  ///< as AppleTruth::id
+  /// "knocked off its stem" (the stem broke with no cup on the apple) or "seal gave way" (the
+  /// load on a holding cup stayed over the suction limit).
+  std::string what;
+  double force_n = 0.0;            ///< the load that broke it, N
+  std::optional<ArmRole> arm;      ///< the arm whose cup lost it ("seal gave way")
+  bool stem_intact = false;        ///< "seal gave way": the apple still hung on its stem
+};
+
 struct GroundTruth {
   double time_s = 0.0;
   std::vector<AppleTruth> apples;
   /// Per arm (kArmRoles order): contact episodes begun (CollisionEpisodes), not contacts.
   std::array<int, 2> collision_count{0, 0};
   std::vector<CollisionEvent> collisions;  ///< every counted episode, oldest first
+  std::vector<AppleLossEvent> apple_losses;  ///< oldest first
 };
 
 struct JointState {
@@ -193,6 +207,8 @@ class SimWorld {
   /// The counted collisions from index `first` on (GroundTruth::collisions without copying the
   /// apples): a process wrapper logs each once.
   [[nodiscard]] std::vector<CollisionEvent> collisionsSince(std::size_t first) const;
+  /// GroundTruth::apple_losses from index `first` on.
+  [[nodiscard]] std::vector<AppleLossEvent> appleLossesSince(std::size_t first) const;
   /// +1 whenever an apple changes state or lands in (or leaves) the bin: a cheap way for a
   /// process wrapper to publish the ground truth on every change.
   [[nodiscard]] std::uint64_t appleChangeCount() const;
