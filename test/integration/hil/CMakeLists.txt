@@ -21,10 +21,10 @@ set(_hil_scenarios
 # with the steady clock (thousands of seconds) and their deadlines were never reached in sim time.
 # It now waits for the clock (--sim-time, set by the launcher).
 # run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
-# orchard_row_seed11/12; not registered yet: camera_faults passed 2 of 4 runs after the Search arm
-# learnt to read depth holes on its target as the apple's surface (pinhole-only B is 3-4 cm off and
-# is sometimes not sealed even after creeping 3 cm), and the orchard picks about a third of its ~20
-# reachable apples (ARCHITECTURE.md, status).
+# orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 once the
+# Grasp arm matched pinhole-placed apples along their ray and felt for them from before the located
+# surface (their ranges were 4-8 cm too deep); the failing run lost apple A while pulling back. The
+# orchard picks well under 90 % of its ~20 reachable apples (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)
