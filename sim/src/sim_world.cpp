@@ -975,19 +975,22 @@ RgbdImage SimWorld::renderCapture(const FrameCapture& capture, RgbdRenderer& ren
 
 GroundTruth SimWorld::groundTruth() const { return impl_->snapshot(); }
 
-std::vector<CollisionEvent> SimWorld::collisionsSince(std::size_t first) const {
-  const std::vector<CollisionEvent>& all = impl_->truth.collisions;
+namespace {
+/// The events of `all` from index `first` on (none when `first` is past the end).
+template <typename Event>
+std::vector<Event> eventsFrom(const std::vector<Event>& all, std::size_t first) {
   if (first >= all.size()) {
     return {};
   }
   return {all.begin() + static_cast<std::ptrdiff_t>(first), all.end()};
 }
+}  // namespace
+
+std::vector<CollisionEvent> SimWorld::collisionsSince(std::size_t first) const {
+  return eventsFrom(impl_->truth.collisions, first);
+}
 std::vector<AppleLossEvent> SimWorld::appleLossesSince(std::size_t first) const {
-  const std::vector<AppleLossEvent>& all = impl_->truth.apple_losses;
-  if (first >= all.size()) {
-    return {};
-  }
-  return {all.begin() + static_cast<std::ptrdiff_t>(first), all.end()};
+  return eventsFrom(impl_->truth.apple_losses, first);
 }
 std::uint64_t SimWorld::appleChangeCount() const { return impl_->apple_changes; }
 

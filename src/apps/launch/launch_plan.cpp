@@ -3,6 +3,7 @@
 #include <sstream>
 
 #include "coharvest/core/errors.hpp"
+#include "coharvest/transport/participant.hpp"
 
 namespace coharvest::apps::launch {
 
@@ -90,8 +91,7 @@ std::optional<int> restartParticipantId(int restart_index) {
   // A run's first participants (launcher, simulator, two arms, coordinator, recorder) take ids
   // 0-5; 20 leaves room for topic tools started beside it.
   constexpr int kFirstRestartId = 20;
-  constexpr int kLastId = 119;  // transport::kMaxParticipantId
-  if (restart_index < 0 || kFirstRestartId + restart_index > kLastId) return std::nullopt;
+  if (restart_index < 0 || kFirstRestartId + restart_index > transport::kMaxParticipantId) return std::nullopt;
   return kFirstRestartId + restart_index;
 }
 
