@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -81,6 +82,13 @@ int run(LaunchOptions options) {
     std::filesystem::rename(journalPath(options), journalPath(options).string() + ".previous");
   }
 
+  // Participant ids are the launcher's to hand out (restarts get their own): one inherited from
+  // the user's shell would make every child ask for the same id, and all but the first fail.
+  if (const char* inherited = std::getenv(t::kDdsParticipantIdEnv); inherited != nullptr) {
+    say(std::string("ignoring ") + t::kDdsParticipantIdEnv + "=" + inherited +
+        " from the environment: the launcher gives each child its participant id");
+    unsetenv(t::kDdsParticipantIdEnv);
+  }
   t::ParticipantOptions participant_options;
   participant_options.profile_file = t::resolveProfileFileFromEnvironment("");
   participant_options.domain_id = domain;

@@ -10,6 +10,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -196,7 +197,10 @@ TEST_F(LaunchSupervisionTest, CrashedArmIsRestartedAndTheRunFinishes) {
                                  "$2\"; m=\"" + (dir_ / "crashed_").string() +
                                  "$2\"; if [ ! -f \"$m\" ]; then touch \"$m\"; kill -9 $$; fi; exec sleep 600");
   fakeChild("coharvest_coordinator", "sleep 3; exit 0");
+  // An id exported in the user's shell must not reach the children: all would ask for it.
+  setenv("COHARVEST_DDS_PARTICIPANT_ID", "7", 1);
   Launcher launcher(args({"--restart-on-crash"}), dir_);
+  unsetenv("COHARVEST_DDS_PARTICIPANT_ID");
   const pid_t group = launcher.childGroup(60s);
   ASSERT_GT(group, 0);
   EXPECT_EQ(launcher.wait(120s), 0) << launcher.out() << launcher.err();
@@ -204,6 +208,7 @@ TEST_F(LaunchSupervisionTest, CrashedArmIsRestartedAndTheRunFinishes) {
   const std::string out = launcher.out();
   EXPECT_NE(out.find("restarted grasp_arm"), std::string::npos) << out;
   EXPECT_NE(out.find("restarted search_arm"), std::string::npos) << out;
+  EXPECT_NE(out.find("ignoring COHARVEST_DDS_PARTICIPANT_ID=7"), std::string::npos) << out;
   const std::string report = readFile(dir_ / "run" / "report.json");
   EXPECT_NE(report.find("\"exit_reason\": \"finished\""), std::string::npos) << report;
   EXPECT_NE(report.find("\"grasp_arm\": 1"), std::string::npos) << report;
