@@ -33,11 +33,15 @@ scan_viewpoints_deg:
 # Over the bin (sim scene: centre [-0.75, -0.85, 0.15], rim at 0.3 m): cup pointing down, TCP
 # at (-0.73, -0.89, 0.82) m world (coharvest fk --frame tcp), clear of self-collision.
 bin_q_deg: [65.0, -50.0, 115.0, -155.0, -90.0, 0.0]
-# PLACE releases with the TCP here (world, m), the tool as it was at the pick: the held apple's
+# PLACE releases with the TCP here (world, m), the tool as it was at the fold (below): the held apple's
 # centre is ~4.5 cm ahead of the TCP along the tool, so this puts it over the bin's centre
 # (the scenes' bin: centre [-0.34, -0.72, 0.15], rim at 0.3 m) 0.9 m above the rim. A short turn
 # of the shoulder from either apple; bin_q_deg is used only without this field.
 bin_drop_xyz: [-0.385, -0.72, 1.20]
+# Before that turn PLACE folds the arm into the start pose's shape at the pick's shoulder pan
+# (joint 0 here is ignored), turns folded, and comes back the same way: turning stretched out
+# from the apple swept the wrist across the tree, through trunk the wood map had not seen.
+place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits

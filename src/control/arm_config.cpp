@@ -215,7 +215,8 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   const YAML::Node root = loadYaml(yaml_text, source);
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
-                         "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
+                         "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz",
+                         "place_fold_q_deg", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -289,6 +290,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     c.bin_q = r.jointsDeg(root["bin_q_deg"], "bin_q_deg");
   }
   if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
+  if (root["place_fold_q_deg"]) c.place_fold_q = r.jointsDeg(root["place_fold_q_deg"], "place_fold_q_deg");
   if (root["home_q_deg"]) c.home_q = r.jointsDeg(root["home_q_deg"], "home_q_deg");
 
   if (const YAML::Node m = r.map(root, "motion", "motion")) {

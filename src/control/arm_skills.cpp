@@ -1132,14 +1132,33 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
+  // Where PLACE folded the arm before the turn (empty optional: it turned from `left`).
+  std::optional<core::JointVector6> folded;
   if (config_.bin_drop_xyz) {
     // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
     // place matters, so the tool keeps its orientation and the move stays short.
     Eigen::Isometry3d drop = poses_.worldTTcp(left);
     drop.translation() = *config_.bin_drop_xyz;
     const std::string what = "to the bin drop point " + fmt(drop.translation());
-    to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
-    if (!to_bin.planned && !to_bin.aborted && poseHasFreeSolution(drop)) {
+    if (config_.place_fold_q) {
+      // Fold in within the arm's own vertical plane (the pan kept: the way the arm reached in),
+      // then turn folded: the stretched arm turning swept the wrist through the trunk behind
+      // the fruit, which the wood map had not seen (hil_kill_coordinator on one core).
+      core::JointVector6 fold = *config_.place_fold_q;
+      fold[0] = left[0];
+      const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
+      if (in.aborted) return aborted(in.reason);
+      if (in.ok) {
+        folded = fold;
+        Eigen::Isometry3d folded_drop = poses_.worldTTcp(fold);
+        folded_drop.translation() = *config_.bin_drop_xyz;
+        to_bin = moveToPose(folded_drop, what, planning::PathSearch::kStraightOnly);
+        if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+        if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
+      }
+    }
+    if (!folded) to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+    if (!folded && !to_bin.planned && !to_bin.aborted && poseHasFreeSolution(drop)) {
       // The straight turn meets wood the camera saw. A detour planned from in here can swing a
       // link through wood no camera has seen (the trunk behind the fruit: hil_kill_coordinator
       // lost its apple so in 3 runs of 10), so back out the way the arm came in, from where
@@ -1175,6 +1194,12 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
                                " s after the vacuum was switched off");
   }
   // The coordinator expects the arm back at the node it left: the way it went, reversed.
+  if (folded) {
+    Motion step = moveToJoints(*folded, "back from the bin to the fold", planning::PathSearch::kStraightOnly);
+    if (!step.planned && !step.aborted) step = moveToJoints(*folded, "back from the bin to the fold");
+    if (step.aborted) return aborted(step.reason);
+    if (!step.ok) return fail(step.reason);
+  }
   for (auto q = backed.rbegin(); q != backed.rend(); ++q) {
     Motion step = moveToJoints(*q, "back into the tree the way it came out", planning::PathSearch::kStraightOnly);
     if (!step.planned && !step.aborted) step = moveToJoints(*q, "back into the tree the way it came out");

@@ -148,6 +148,12 @@ struct ArmConfig {
   /// PLACE releases with the TCP here (world, m), the tool kept as it left the apple: a short
   /// move over a bin that stands near the picking poses. Unset: PLACE goes to bin_q.
   std::optional<Eigen::Vector3d> bin_drop_xyz;
+  /// PLACE folds the arm into this posture, its shoulder pan kept, before it turns to the bin
+  /// (bin_drop_xyz), and comes back the same way (rad; the file gives place_fold_q_deg; joint 0
+  /// is ignored). A turn with the arm stretched into the canopy swings the wrist and cup across
+  /// the tree, through wood no camera saw (the trunk behind the fruit). Unset: PLACE turns from
+  /// where it picked.
+  std::optional<core::JointVector6> place_fold_q;
   /// The last escape from an invalid start, after the retreat and the scan viewpoints: a pose
   /// known to be free (rad; the file gives home_q_deg). Unset: none.
   std::optional<core::JointVector6> home_q;

@@ -73,11 +73,14 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {replaced("confidence: 0.3", "confidence: 0.3, min_observation_score: 2"), "'detector.min_observation_score'"},
       {replaced("confidence: 0.3", "confidence: 0.3, input_size: 300"), "'detector.input_size'"},
       {replaced("confidence: 0.3", "confidence: 0.3, input_size: 64"), "'detector.input_size'"},
+      {replaced("confidence: 0.3", "confidence: 0.3, publish_occluded_pinhole: maybe"),
+       "'detector.publish_occluded_pinhole'"},
       {kValid + "bin_drop_xyz: [-0.4, -0.7]\n", "'bin_drop_xyz'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: fast"), "'motion.velocity_scale'"},
       {replaced("standoff_m: 0.1", "standof_m: 0.1"), "'grasp.standof_m'"},
       {kValid + "colour: red\n", "'colour'"},
       {kValid + "home_q_deg: [0, -90, 90]\n", "'home_q_deg'"},
+      {kValid + "place_fold_q_deg: [0, -113, 104, 10, -179]\n", "'place_fold_q_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 45"), "'motion.recovery_relax_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_retreat_m: -0.1"), "'motion.recovery_retreat_m'"},
   };
@@ -140,6 +143,17 @@ TEST(ArmConfigTest, RecoverySettingsDefaultAndParse) {
   EXPECT_DOUBLE_EQ(c.motion.recovery_retreat_m, 0.04);
   ASSERT_TRUE(c.home_q.has_value());
   EXPECT_NEAR((*c.home_q)[1], -110.0 * 3.14159265358979323846 / 180.0, 1e-9);
+}
+
+TEST(ArmConfigTest, PlaceFoldIsOptionalAndShippedForTheGraspArm) {
+  EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").place_fold_q.has_value());
+  const ArmConfig c = parseArmConfig(kValid + "place_fold_q_deg: [0, -113.6, 103.9, 9.7, -179.2, -90]\n", "arm.yaml");
+  ASSERT_TRUE(c.place_fold_q.has_value());
+  EXPECT_NEAR((*c.place_fold_q)[2], 103.9 * 3.14159265358979323846 / 180.0, 1e-9);
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  for (const char* file : {"grasp_arm.yaml", "grasp_arm_orchard_row.yaml"}) {
+    EXPECT_TRUE(loadArmConfig(dir / file).place_fold_q.has_value()) << file;
+  }
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

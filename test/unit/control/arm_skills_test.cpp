@@ -493,6 +493,58 @@ TEST(ArmSkillsTest, PlaceAtADropPointReleasesThereWithTheToolAsItWas) {
   EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
 }
 
+// The skills' checker, rebuilt here: ground only, the config's padding.
+planning::ArmCollisionChecker skillsChecker(const core::RobotModel& model, const ArmConfig& config) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
+  planning::WorldObstacles ground;
+  ground.ground_plane = true;
+  planning::CollisionCheckConfig c;
+  c.link_padding_m = config.motion.link_padding_m;
+  c.max_step_displacement_m = config.motion.link_padding_m;
+  return planning::ArmCollisionChecker(model, config.world_T_base * model.pose(zero, 0, model.linkIndex("base")),
+                                       ground, c);
+}
+
+TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);  // joint 0 is the pick's
+  // Stretched out at a pick, 0.7 m from the base, turned 40 deg from the start pose.
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  Rig rig(config);
+  const core::JointVector6 pick = config.initial_q;
+  ASSERT_EQ(skillsChecker(rig.model, config).check(pick), planning::StateValidity::kValid);
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  std::optional<Eigen::Vector3d> released_at;
+  rig.driver.on_wait = [&](double) {
+    if (!released_at && !rig.driver.vacuum_commands.empty() && !rig.driver.vacuum_commands.back()) {
+      released_at = poses.worldTTcp(rig.driver.joints()->position).translation();
+    }
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{14, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_TRUE(released_at.has_value()) << "the vacuum was never switched off";
+  EXPECT_LT((*released_at - *config.bin_drop_xyz).norm(), 0.01);
+  // Fold in, turn to the bin, back to the fold, back to the pick: four moves.
+  ASSERT_EQ(rig.driver.trajectories.size(), 4U);
+  core::JointVector6 fold = *config.place_fold_q;
+  fold[0] = pick[0];
+  const planning::JointTrajectory& in = rig.driver.trajectories[0];
+  ASSERT_FALSE(in.segments.empty());
+  for (const planning::TrajectorySegment& segment : in.segments) {
+    // The fold keeps the shoulder pan: the arm comes out the way it reached in, then turns.
+    EXPECT_NEAR(segment.from[0], pick[0], 1e-6);
+    EXPECT_NEAR(segment.to[0], pick[0], 1e-6);
+  }
+  EXPECT_LT((in.segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.trajectories[1].segments.front().from - fold).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((rig.driver.trajectories[2].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.joints()->position - pick).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
 TEST(ArmSkillsTest, AnAppleLostOnTheWayToTheBinIsAFailedPlaceAndTheArmStillComesBack) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
@@ -555,17 +607,6 @@ TEST(ArmSkillsTest, AbortStopsTheArmMidMoveAndEndsAborted) {
   EXPECT_TRUE(rig.observations.empty());
 }
 
-// The skills' checker, rebuilt here: ground only, the config's padding.
-planning::ArmCollisionChecker skillsChecker(const core::RobotModel& model, const ArmConfig& config) {
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
-  planning::WorldObstacles ground;
-  ground.ground_plane = true;
-  planning::CollisionCheckConfig c;
-  c.link_padding_m = config.motion.link_padding_m;
-  c.max_step_displacement_m = config.motion.link_padding_m;
-  return planning::ArmCollisionChecker(model, config.world_T_base * model.pose(zero, 0, model.linkIndex("base")),
-                                       ground, c);
-}
 
 /// A pose `depth_deg` past where turning one joint away from `from` first makes a self or
 /// ground contact, as a disturbed move leaves the arm; nullopt when no joint gets there within 90 deg.
