@@ -244,7 +244,8 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (const YAML::Node d = r.map(root, "detector", "detector")) {
     r.checkKeys(d, "detector.",
                 {"model", "weights", "confidence", "nms", "threads", "max_range_m", "min_observation_score",
-                 "scan_min_views", "confirm_distance_m", "confirm_diameter_m", "input_size"});
+                 "scan_min_views", "confirm_distance_m", "confirm_diameter_m", "input_size",
+                 "publish_occluded_pinhole"});
     c.detector.model = r.text(d, "model", "detector.model", "models/yolo/apple.cfg");
     c.detector.weights = r.text(d, "weights", "detector.weights", "");
     c.detector.confidence = r.number(d, "confidence", "detector.confidence", 0.25, 0.0, 1.0, true);
@@ -265,6 +266,14 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         r.number(d, "confirm_distance_m", "detector.confirm_distance_m", 0.04, 0.0, 0.5, true);
     c.detector.confirm_diameter_m =
         r.number(d, "confirm_diameter_m", "detector.confirm_diameter_m", 0.015, 0.0, 0.2, true);
+    if (const YAML::Node e = d["publish_occluded_pinhole"]) {
+      try {
+        c.detector.publish_occluded_pinhole = e.as<bool>();
+      } catch (const YAML::Exception&) {
+        throw r.error("detector.publish_occluded_pinhole",
+                      "must be true or false (got '" + (e.IsScalar() ? e.Scalar() : std::string("a non-scalar")) + "')");
+      }
+    }
   } else {
     c.detector.model = "models/yolo/apple.cfg";
   }

@@ -686,13 +686,21 @@ std::optional<std::shared_ptr<const CameraFrame>> ArmSkills::stillRawFrame(std::
   return std::nullopt;
 }
 
-void ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
+std::size_t ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
   ViewpointObservation v;
   v.frame = frame;
+  if (!config_.detector.publish_occluded_pinhole) {
+    // A partly hidden apple's pinhole range is a guess: as a node it sends the Grasp arm to look
+    // where no apple is (DetectorSettings::publish_occluded_pinhole).
+    v.occluded_left_out = static_cast<int>(std::erase_if(v.frame.apples, [](const LocatedApple& a) {
+      return a.pinhole_reason == perception::PinholeReason::kInconsistentDepth;
+    }));
+  }
   v.at_viewpoint = true;
   v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
   rememberVisit(v.viewpoint_position, frame.joints);
   if (sink_) sink_(v);
+  return v.frame.apples.size();
 }
 
 void ArmSkills::extendTrail(const core::JointVector6& q) {
@@ -811,8 +819,7 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
     if (config_.detector.scan_min_views > 1) {
       seen.push_back(*frame);
     } else {
-      publishAtViewpoint(*frame);
-      apples += frame->apples.size();
+      apples += publishAtViewpoint(*frame);
     }
     ++observed;
   }
@@ -841,8 +848,7 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
       }
     }
     frame.apples = std::move(confirmed);
-    publishAtViewpoint(frame);
-    apples += frame.apples.size();
+    apples += publishAtViewpoint(frame);
   }
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;

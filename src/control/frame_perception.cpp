@@ -50,6 +50,7 @@ PerceivedFrame YoloFramePerception::perceive(const CameraFrame& frame) {
     apple.diameter_m = loc.diameter_m;
     apple.confidence = loc.confidence;
     apple.method = loc.method;
+    apple.pinhole_reason = loc.pinhole_reason;
     out.apples.push_back(apple);
   }
   return out;

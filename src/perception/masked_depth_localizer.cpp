@@ -81,6 +81,18 @@ void checkFrame(const RgbdFrame& frame) {
 
 const char* toString(LocalizationMethod method) { return method == LocalizationMethod::kDepth ? "depth" : "pinhole"; }
 
+const char* toString(PinholeReason reason) {
+  switch (reason) {
+    case PinholeReason::kNone:
+      return "none";
+    case PinholeReason::kNoDepth:
+      return "no_depth";
+    case PinholeReason::kInconsistentDepth:
+      return "inconsistent_depth";
+  }
+  return "unknown";
+}
+
 void MaskedDepthLocalizerConfig::validate() const {
   mask.validate();
   const auto require = [](bool ok, const char* field, double value, const char* range) {
@@ -149,12 +161,13 @@ Eigen::Vector3d SphereBoxGeometry::centreFor(double radius, const Eigen::Vector3
 }
 
 AppleLocalization MaskedDepthLocalizer::pinhole(const RgbdFrame& frame, const PixelBox& box, const AppleMask& mask,
-                                                std::optional<double> prior_diameter_m) const {
+                                                std::optional<double> prior_diameter_m, PinholeReason reason) const {
   const double diameter =
       std::clamp(prior_diameter_m.value_or(config_.nominal_diameter_m), config_.min_diameter_m, config_.max_diameter_m);
   const SphereBoxGeometry geometry = sphereBoxGeometry(box, frame.camera.intrinsics());
   AppleLocalization out;
   out.method = LocalizationMethod::kPinhole;
+  out.pinhole_reason = reason;
   out.position_camera = geometry.centreFor(0.5 * diameter, unitRay(frame.camera, box.centreX(), box.centreY()));
   out.position_world = frame.world_T_camera * out.position_camera;
   out.diameter_m = diameter;
@@ -174,7 +187,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
   }
   const AppleMask mask = segmentApple(frame.bgr, box, config_.mask);
   if (frame.depth.empty()) {
-    return pinhole(frame, box, mask, prior_diameter_m);
+    return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kNoDepth);
   }
   const core::D435CameraModel& camera = frame.camera;
   const SphereBoxGeometry geometry = sphereBoxGeometry(box, camera.intrinsics());
@@ -201,7 +214,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
   }
   const auto valid = static_cast<int>(surface.size());
   if (valid < config_.min_depth_pixels || valid < config_.min_depth_fraction * mask.pixels) {
-    return pinhole(frame, box, mask, prior_diameter_m);
+    return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kNoDepth);
   }
   // A regular subsample bounds the cost for near apples (10^4 pixels at 0.4 m); a few thousand
   // points already average the noise far below the error targets.
@@ -240,7 +253,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
       }
     }
     if (static_cast<int>(centres.size()) < config_.min_depth_pixels) {
-      return pinhole(frame, box, mask, prior_diameter_m);
+      return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kInconsistentDepth);
     }
     const double median = medianOf(centres);
     // Never reject tighter than the sensor's own noise: with few pixels the MAD can be tiny.
@@ -253,7 +266,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
       }
     }
     if (static_cast<int>(inliers.size()) < config_.min_depth_pixels) {
-      return pinhole(frame, box, mask, prior_diameter_m);
+      return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kInconsistentDepth);
     }
     range = medianOf(inliers);
   }
@@ -300,7 +313,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
     }
     used = static_cast<int>(inlier_residuals.size());
     if (used < config_.min_depth_pixels) {
-      return pinhole(frame, box, mask, prior_diameter_m);
+      return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kInconsistentDepth);
     }
     last_inliers = std::move(inlier_residuals);
     const Eigen::Vector3d step = normal.ldlt().solve(rhs);
@@ -332,7 +345,7 @@ AppleLocalization MaskedDepthLocalizer::localize(const RgbdFrame& frame, const P
     mixed_surfaces = on_sphere < config_.min_inlier_fraction_without_colour * fit_points;
   }
   if (spread > max_spread || mixed_surfaces || fitsAPlaneBetter(inlier_points, spread)) {
-    return pinhole(frame, box, mask, prior_diameter_m);
+    return pinhole(frame, box, mask, prior_diameter_m, PinholeReason::kInconsistentDepth);
   }
   AppleLocalization out;
   out.method = LocalizationMethod::kDepth;

@@ -36,6 +36,13 @@ struct DetectorSettings {
   int scan_min_views = 1;
   double confirm_distance_m = 0.04;  ///< the localization error's maximum is ~1.5 cm in the sim
   double confirm_diameter_m = 0.015;  ///< ... and their diameters differ by at most this (m)
+  /// Publish apples the pinhole model placed because the depth on them fits no single apple (a
+  /// leaf or branch in front: a partly hidden apple, its box clipped). Their range is a guess:
+  /// in orchard_row frames 79 % of them lay more than 8 cm from any apple (median 19 cm), and
+  /// as graph nodes they sent the Grasp arm to look where no apple was. Apples placed by the
+  /// pinhole model for want of depth (holes, no depth image) are published either way: their
+  /// boxes are whole (median 5 cm off).
+  bool publish_occluded_pinhole = false;
 };
 
 /// How commands move the arm and when it counts as arrived / at rest.

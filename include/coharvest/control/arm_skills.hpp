@@ -58,6 +58,8 @@ struct ViewpointObservation {
   PerceivedFrame frame;
   bool at_viewpoint = false;
   Eigen::Vector3d viewpoint_position = Eigen::Vector3d::Zero();  ///< TCP, world
+  /// Partly hidden apples taken out of `frame` (detector.publish_occluded_pinhole false).
+  int occluded_left_out = 0;
 };
 
 /// What a ConnectTask produced, for rt/search/path_proposal.
@@ -181,7 +183,8 @@ class ArmSkills {
   [[nodiscard]] std::optional<double> waitForRest(double timeout_s);
   [[nodiscard]] std::optional<PerceivedFrame> stillFrame(std::string& reason);
   [[nodiscard]] std::optional<std::shared_ptr<const CameraFrame>> stillRawFrame(std::string& reason);
-  void publishAtViewpoint(const PerceivedFrame& frame);
+  /// Returns how many apples went out (partly hidden ones may be left out).
+  std::size_t publishAtViewpoint(const PerceivedFrame& frame);
   [[nodiscard]] const LocatedApple* nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const;
   [[nodiscard]] core::JointVector6 currentJoints() const;
   [[nodiscard]] SkillOutcome fail(std::string reason) const;

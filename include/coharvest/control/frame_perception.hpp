@@ -30,6 +30,7 @@ struct LocatedApple {
   double diameter_m = 0.0;
   double confidence = 0.0;
   perception::LocalizationMethod method = perception::LocalizationMethod::kPinhole;
+  perception::PinholeReason pinhole_reason = perception::PinholeReason::kNone;
 };
 
 /// What perception made of one camera frame.

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string_view>
 #include <vector>
@@ -63,8 +64,19 @@ struct MaskedDepthLocalizerConfig {
 };
 
 /// Where one detected apple is.
+/// Why the pinhole model placed an apple: depth missing on it, or present but not one sphere's
+/// (a leaf or branch in front, background through a gap). The second kind is the occluded apple,
+/// whose box is clipped, so its pinhole range is the worse one (orchard_row: 15 cm median error).
+enum class PinholeReason : std::uint8_t {
+  kNone,               ///< placed by depth
+  kNoDepth,            ///< no depth image, or too few valid depth pixels on the mask
+  kInconsistentDepth,  ///< enough depth, but it does not fit one sphere of the box's size
+};
+[[nodiscard]] const char* toString(PinholeReason reason);
+
 struct AppleLocalization {
   LocalizationMethod method = LocalizationMethod::kPinhole;
+  PinholeReason pinhole_reason = PinholeReason::kNone;
   Eigen::Vector3d position_world = Eigen::Vector3d::Zero();   ///< apple centre, metres
   Eigen::Vector3d position_camera = Eigen::Vector3d::Zero();  ///< apple centre in the colour optical frame
   double diameter_m = 0.0;
@@ -107,7 +119,7 @@ class MaskedDepthLocalizer {
 
  private:
   [[nodiscard]] AppleLocalization pinhole(const RgbdFrame& frame, const PixelBox& box, const AppleMask& mask,
-                                          std::optional<double> prior_diameter_m) const;
+                                          std::optional<double> prior_diameter_m, PinholeReason reason) const;
 
   MaskedDepthLocalizerConfig config_;
 };

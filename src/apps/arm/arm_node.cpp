@@ -234,6 +234,10 @@ struct ArmNode::Impl {
     }
     s << " score/diameter" << scores.str();
     if (filtered > 0) s << "; " << filtered << " left out (beyond detector.max_range_m or below min_observation_score)";
+    if (v.occluded_left_out > 0) {
+      s << "; " << v.occluded_left_out << " partly hidden left out (depth fits no apple, pinhole range unreliable; "
+        << "detector.publish_occluded_pinhole)";
+    }
     log(s.str());
   }
 

@@ -429,7 +429,8 @@ int runLocalize(const DetectorOptions& o, const std::string& frame_dir, const st
             {"position_camera", {r(a.position_camera.x()), r(a.position_camera.y()), r(a.position_camera.z())}},
             {"diameter", r(a.diameter_m)},
             {"confidence", r(a.confidence)},
-            {"method", perception::toString(a.method)}});
+            {"method", perception::toString(a.method)},
+            {"pinhole_reason", perception::toString(a.pinhole_reason)}});
       } else {
         std::cout << std::fixed << std::setprecision(4) << "  world [" << a.position_world.x() << ", "
                   << a.position_world.y() << ", " << a.position_world.z() << "] m, diameter " << std::setprecision(1)

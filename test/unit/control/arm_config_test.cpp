@@ -127,6 +127,9 @@ TEST(ArmConfigTest, DetectorFiltersDefaultOffAndParse) {
   EXPECT_DOUBLE_EQ(c.detector.max_range_m, 1.6);
   EXPECT_DOUBLE_EQ(c.detector.min_observation_score, 0.35);
   EXPECT_EQ(parseArmConfig(kValid, "arm.yaml").detector.input_size, 0);  // the cfg's own size
+  EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").detector.publish_occluded_pinhole);
+  EXPECT_TRUE(parseArmConfig(replaced("confidence: 0.3", "confidence: 0.3, publish_occluded_pinhole: true"), "arm.yaml")
+                  .detector.publish_occluded_pinhole);
   EXPECT_EQ(parseArmConfig(replaced("confidence: 0.3", "confidence: 0.3, input_size: 320"), "arm.yaml").detector.input_size,
             320);
 }

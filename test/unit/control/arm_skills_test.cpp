@@ -449,6 +449,42 @@ TEST(ArmSkillsTest, AnAppleMissedFromItsNodeIsLookedForAgainAsTheNodeFirstLooked
   EXPECT_NE(absent.reason.find("looked again"), std::string::npos) << absent.reason;
 }
 
+TEST(ArmSkillsTest, ScanLeavesOutPartlyHiddenApplesWhosePinholeRangeIsAGuess) {
+  const Eigen::Vector3d hidden = kAppleA + Eigen::Vector3d(0.0, 0.12, 0.0);
+  const auto count = [](const Rig& rig, perception::PinholeReason reason) {
+    int n = 0;
+    for (const ViewpointObservation& v : rig.observations) {
+      for (const LocatedApple& a : v.frame.apples) n += a.method == perception::LocalizationMethod::kPinhole &&
+                                                        a.pinhole_reason == reason ? 1 : 0;
+    }
+    return n;
+  };
+  Rig rig;
+  rig.perception.apples = {kAppleA, hidden};
+  rig.perception.occluded = [&](const Eigen::Vector3d& p) { return (p - hidden).norm() < 1e-9; };
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_FALSE(rig.observations.empty());
+  for (const ViewpointObservation& v : rig.observations) {
+    ASSERT_EQ(v.frame.apples.size(), 1U);
+    EXPECT_LT((v.frame.apples.front().position_world - kAppleA).norm(), 1e-9);
+    EXPECT_EQ(v.occluded_left_out, 1);
+  }
+  // Asked for, they go out as seen.
+  ArmConfig config = graspConfig();
+  config.detector.publish_occluded_pinhole = true;
+  Rig all(config);
+  all.perception.apples = {kAppleA, hidden};
+  all.perception.occluded = rig.perception.occluded;
+  ASSERT_TRUE(all.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  EXPECT_EQ(count(all, perception::PinholeReason::kInconsistentDepth), static_cast<int>(all.observations.size()));
+  // An apple placed by the pinhole model for want of depth is published either way.
+  Rig holes;
+  holes.perception.apples = {kAppleA};
+  holes.perception.pinhole_range_scale = 1.1;
+  ASSERT_TRUE(holes.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  EXPECT_EQ(count(holes, perception::PinholeReason::kNoDepth), static_cast<int>(holes.observations.size()));
+}
+
 TEST(ArmSkillsTest, VerifyEmptyReportsWhetherTheTargetIsStillThere) {
   Rig rig;
   EXPECT_TRUE(rig.skills.run(ArmTask{8, SkillKind::kVerifyEmpty, {}, kAppleA, 0.08}).target_absent);

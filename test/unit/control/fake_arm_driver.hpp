@@ -150,6 +150,14 @@ class FakeFramePerception : public FramePerception {
         const Eigen::Vector3d camera = out.world_T_camera.translation();
         a.position_world = camera + pinhole_range_scale * (p - camera);
         a.method = perception::LocalizationMethod::kPinhole;
+        a.pinhole_reason = perception::PinholeReason::kNoDepth;
+      }
+      if (occluded && occluded(p)) {
+        // Partly behind a leaf: depth that fits no apple, a clipped box, a range far off.
+        const Eigen::Vector3d camera = out.world_T_camera.translation();
+        a.position_world = camera + 1.3 * (p - camera);
+        a.method = perception::LocalizationMethod::kPinhole;
+        a.pinhole_reason = perception::PinholeReason::kInconsistentDepth;
       }
       out.apples.push_back(a);
     }
@@ -162,6 +170,9 @@ class FakeFramePerception : public FramePerception {
   double pinhole_range_scale = 0.0;
   /// When set and true for a frame's joints, that frame shows no apple (an occluding leaf).
   std::function<bool(const core::JointVector6&)> hidden_at;
+  /// When set and true for a listed apple, it is seen partly hidden: placed by the pinhole
+  /// model for depth that fits no apple, 30 % too deep.
+  std::function<bool(const Eigen::Vector3d&)> occluded;
   int calls = 0;
 
  private:

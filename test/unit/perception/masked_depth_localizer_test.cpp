@@ -27,6 +27,7 @@ struct ErrorStats {
   std::vector<double> errors;
   std::vector<double> relative_range_errors;
   int depth_results = 0;
+  int no_depth_results = 0;  ///< pinhole for want of depth (not for depth that fits no apple)
 
   [[nodiscard]] double quantile(double q) const {
     std::vector<double> sorted = errors;
@@ -73,6 +74,7 @@ ErrorStats run(const std::vector<AppleScene>& scenes, const std::optional<double
     stats.relative_range_errors.push_back(std::abs(result.position_camera.norm() - scene.centre_camera.norm()) /
                                           scene.centre_camera.norm());
     stats.depth_results += result.method == LocalizationMethod::kDepth ? 1 : 0;
+    stats.no_depth_results += result.pinhole_reason == PinholeReason::kNoDepth ? 1 : 0;
   }
   return stats;
 }
@@ -178,6 +180,7 @@ TEST(MaskedDepthLocalizer, DepthHolesForceThePinholeFallbackWithinItsBound) {
   }
   const ErrorStats with_prior = run(scenes, 1.0);
   EXPECT_EQ(with_prior.depth_results, 0);
+  EXPECT_EQ(with_prior.no_depth_results, 16);  // holes, not a leaf: still published by the arms
   for (const double e : with_prior.relative_range_errors) {
     EXPECT_LT(e, 0.03);
   }
@@ -211,6 +214,8 @@ TEST(MaskedDepthLocalizer, ScatteredDepthIsRejectedForThePinhole) {
   const RgbdFrame frame{rendered.bgr, rendered.depth, camera, Eigen::Isometry3d::Identity()};
   const AppleLocalization result = localizer.localize(frame, rendered.box);
   EXPECT_EQ(result.method, LocalizationMethod::kPinhole);
+  // Depth there is plenty, but no apple's: the arm does not publish such a sighting by default.
+  EXPECT_EQ(result.pinhole_reason, PinholeReason::kInconsistentDepth);
   EXPECT_DOUBLE_EQ(result.diameter_m, 0.075);
   EXPECT_LT(result.confidence, 0.3);
 }
@@ -224,11 +229,14 @@ TEST(MaskedDepthLocalizer, ReportsDiameterAndRanksDepthAbovePinhole) {
   const MaskedDepthLocalizer localizer;
   const AppleLocalization depth = localizer.localize(RgbdFrame{rendered.bgr, rendered.depth, camera, {}}, rendered.box);
   ASSERT_EQ(depth.method, LocalizationMethod::kDepth);
+  EXPECT_EQ(depth.pinhole_reason, PinholeReason::kNone);
   EXPECT_NEAR(depth.diameter_m, 0.085, 0.004);  // one box pixel is 1 mm at 0.6 m
   EXPECT_GT(depth.depth_pixels, 1000);
   const AppleLocalization colour_only =
       localizer.localize(RgbdFrame{rendered.bgr, cv::Mat(), camera, {}}, rendered.box, 0.085);
   EXPECT_EQ(colour_only.method, LocalizationMethod::kPinhole);
+  EXPECT_EQ(colour_only.pinhole_reason, PinholeReason::kNoDepth);
+  EXPECT_STREQ(toString(colour_only.pinhole_reason), "no_depth");
   EXPECT_GT(depth.confidence, colour_only.confidence);
   EXPECT_STREQ(toString(depth.method), "depth");
   EXPECT_STREQ(toString(colour_only.method), "pinhole");
