@@ -320,7 +320,11 @@ std::vector<FrameEntry> framesIn(const fs::path& dir, const std::string& only) {
   };
   if (fs::is_regular_file(cameras, error)) {
     const nlohmann::json root = parse(cameras);
-    const nlohmann::json list = root.is_object() && root.contains("frames") ? root["frames"] : root;
+    // coharvest_sim --render-dataset lists its frames under "images"; hand-made files may say "frames".
+    const nlohmann::json list = !root.is_object()          ? root
+                                : root.contains("frames") ? root["frames"]
+                                : root.contains("images") ? root["images"]
+                                                          : root;
     const auto add = [&](const std::string& image, const nlohmann::json& entry, const std::string& where) {
       const fs::path name(image);
       if (!only.empty() && name.filename().string() != only && name.stem().string() != only) {
@@ -384,6 +388,8 @@ perception::RgbdFrame loadFrame(const FrameEntry& entry, const core::RobotModel&
       frame.world_T_camera = poseField(c["world_T_camera"], entry.where + ".world_T_camera");
     } else if (c.contains("camera_pose")) {
       frame.world_T_camera = poseField(c["camera_pose"], entry.where + ".camera_pose");
+    } else if (c.contains("camera_pose_world")) {  // the simulator's dataset entries
+      frame.world_T_camera = poseField(c["camera_pose_world"], entry.where + ".camera_pose_world");
     } else if (c.contains("joint_positions")) {
       // The pose of the instant the frame was taken: FK of its joint state.
       const std::vector<double> q = c["joint_positions"].get<std::vector<double>>();

@@ -95,6 +95,29 @@ TEST_F(PerceptionCli, LocalizeReportsTheAppleInTheWorld) {
   EXPECT_NEAR(apple["diameter"].get<double>(), 0.075, 0.005);
 }
 
+TEST_F(PerceptionCli, LocalizeReadsTheSimulatorsDatasetFormat) {
+  // coharvest_sim --render-dataset: frames listed under "images", poses as camera_pose_world.
+  const fs::path dataset = dir_ / "dataset";
+  fs::create_directories(dataset / "images");
+  fs::create_directories(dataset / "depth");
+  fs::copy_file(frame_ / "color.png", dataset / "images" / "000000.png");
+  fs::copy_file(frame_ / "depth.png", dataset / "depth" / "000000.png");
+  // The same camera as camera.json (1 m up, looking down): a half turn about world x.
+  test_support::writeText(dataset / "cameras.json",
+                          R"({"frame": "world: z up", "images": [{"image": "images/000000.png", "depth": "depth/000000.png",
+                               "width": 640, "height": 480, "fx": 615, "fy": 615, "cx": 320, "cy": 240,
+                               "camera_pose_world": {"position": [0, 0, 1], "quaternion_xyzw": [1, 0, 0, 0]}}]})");
+  const CliRun r = run("localize --frame " + dataset.string() + " --model " + cfg_.string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json out = nlohmann::json::parse(r.output);
+  ASSERT_EQ(out.size(), 1U);
+  ASSERT_EQ(out[0]["apples"].size(), 1U);
+  const nlohmann::json& apple = out[0]["apples"][0];
+  EXPECT_EQ(apple["method"], "depth");
+  EXPECT_EQ(apple["pinhole_reason"], "none");
+  EXPECT_NEAR(apple["position"][2].get<double>(), 1.0 - scene_.centre_camera.z(), 0.01) << r.output;
+}
+
 TEST_F(PerceptionCli, EvalDetectorScoresAgainstLabels) {
   fs::create_directories(dir_ / "images");
   fs::create_directories(dir_ / "labels");
