@@ -1146,43 +1146,63 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     Eigen::Isometry3d drop = poses_.worldTTcp(left);
     drop.translation() = *config_.bin_drop_xyz;
     const std::string what = "to the bin drop point " + fmt(drop.translation());
+    // Backing out retraces the trail (the segment ends of the moves since the last scan: space
+    // the arm has passed through), from where the approach began, one end per step.
+    constexpr std::size_t kMostSteps = 12;
+    const std::vector<core::JointVector6> trail = trail_;  // the moves below extend trail_
+    std::size_t next = approach_began_ > 0 ? std::min(approach_began_, trail.size()) : trail.size();
+    std::string aborted_why;
+    const auto step_back = [&]() {
+      while (next > 0 && backed.size() < kMostSteps) {
+        const core::JointVector6 q = trail[--next];
+        if ((q - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) continue;
+        const Motion step = moveToJoints(q, "back the way it came", planning::PathSearch::kStraightOnly);
+        if (step.aborted) aborted_why = step.reason;
+        if (!step.ok) return false;
+        backed.push_back(q);
+        return true;
+      }
+      return false;
+    };
     if (config_.place_fold_q) {
       // Fold in within the arm's own vertical plane (the pan kept: the way the arm reached in),
       // then turn folded: the stretched arm turning swept the wrist through the trunk behind
-      // the fruit, which the wood map had not seen (hil_kill_coordinator on one core).
-      core::JointVector6 fold = *config_.place_fold_q;
-      fold[0] = left[0];
-      const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
-      if (in.aborted) return aborted(in.reason);
-      if (in.ok) {
-        folded = fold;
-        Eigen::Isometry3d folded_drop = poses_.worldTTcp(fold);
+      // the fruit, which the wood map had not seen (hil_kill_coordinator on one core). A fold
+      // refused where the arm stands (low apples: the forearm would meet the pedestal) is
+      // tried again after each step back.
+      for (;;) {
+        core::JointVector6 fold = *config_.place_fold_q;
+        fold[0] = currentJoints()[0];
+        const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
+        if (in.aborted) return aborted(in.reason);
+        if (in.ok) {
+          folded = fold;
+          break;
+        }
+        if (in.planned || !step_back()) break;  // stopped mid-fold, or no step back is left
+      }
+      if (!aborted_why.empty()) return aborted(aborted_why);
+      if (folded) {
+        Eigen::Isometry3d folded_drop = poses_.worldTTcp(*folded);
         folded_drop.translation() = *config_.bin_drop_xyz;
         to_bin = moveToPose(folded_drop, what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
       }
     }
-    if (!folded) to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
-    if (!folded && !to_bin.planned && !to_bin.aborted && poseHasFreeSolution(drop)) {
-      // The straight turn meets wood the camera saw. A detour planned from in here can swing a
-      // link through wood no camera has seen (the trunk behind the fruit: hil_kill_coordinator
-      // lost its apple so in 3 runs of 10), so back out the way the arm came in, from where
-      // the approach began, until the turn is free; plan a detour only if none is.
-      constexpr std::size_t kMostSteps = 12;
-      // Since the scan when no approach came first.
-      const std::size_t from = approach_began_ > 0 ? std::min(approach_began_, trail_.size()) : trail_.size();
-      for (std::size_t i = from; i-- > 0 && backed.size() < kMostSteps;) {
-        const core::JointVector6 q = trail_[i];
-        if ((q - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) continue;
-        const Motion step = moveToJoints(q, "back the way it came", planning::PathSearch::kStraightOnly);
-        if (step.aborted) return aborted(step.reason);
-        if (!step.ok) break;
-        backed.push_back(q);
-        to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
-        if (to_bin.planned || to_bin.aborted) break;
+    if (!folded) {
+      // The straight turn from here; when it meets wood the camera saw, back out further until
+      // it is free. A detour planned from in the canopy can swing a link through wood no camera
+      // has seen, so it is the last resort.
+      to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+      if (!to_bin.planned && !to_bin.aborted && poseHasFreeSolution(drop)) {
+        while (step_back()) {
+          to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
+          if (to_bin.planned || to_bin.aborted) break;
+        }
+        if (!aborted_why.empty()) return aborted(aborted_why);
+        if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
       }
-      if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
     }
   } else {
     to_bin = moveToJoints(config_.bin_q, "to the bin");

@@ -581,6 +581,61 @@ TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) 
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, AFoldRefusedWhereThePickWasIsTriedAgainAfterAStepBackAlongTheTrail) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  // The scan reaches out to W1, then turns further to W2, where the pick is.
+  const core::JointVector6 w1 = deg(-89.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::JointVector6 w2 = deg(-29.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  config.scan_viewpoints = {w1, w2};
+  // A post on the way of the fold at W2's pan (where the cup passes 70 % of the way in), clear
+  // of the fold at W1's pan and of the moves between W1 and W2.
+  core::JointVector6 fold_at_w2 = *config.place_fold_q;
+  fold_at_w2[0] = w2[0];
+  core::JointVector6 fold_at_w1 = *config.place_fold_q;
+  fold_at_w1[0] = w1[0];
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, config.world_T_base);
+  ArmConfig::FixedBox post;
+  post.name = "a post";
+  post.centre = poses.worldTTcp(w2 + 0.7 * (fold_at_w2 - w2)).translation();
+  post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+  config.fixed_boxes = {post};
+  {
+    planning::WorldObstacles with_post;
+    planning::ObstacleBox box;
+    box.world_T_box.translation() = post.centre;
+    box.size = post.size;
+    with_post.boxes.push_back(box);
+    planning::CollisionCheckConfig c;
+    c.link_padding_m = config.motion.link_padding_m;
+    c.max_step_displacement_m = config.motion.link_padding_m;
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
+    const planning::ArmCollisionChecker checker(
+        model, config.world_T_base * model.pose(zero, 0, model.linkIndex("base")), with_post, c);
+    ASSERT_FALSE(checker.checkMotion(w2, fold_at_w2).valid);
+    ASSERT_TRUE(checker.checkMotion(w1, fold_at_w1).valid);
+    ASSERT_TRUE(checker.checkMotion(w2, w1).valid);
+    ASSERT_TRUE(checker.checkMotion(w1, w2).valid);
+  }
+  Rig rig(config);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_LT((rig.driver.joints()->position - w2).cwiseAbs().maxCoeff(), 0.02);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const std::size_t before = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{2, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  // Back to W1, fold there, turn, back to the fold, to W1, to W2.
+  ASSERT_EQ(rig.driver.trajectories.size(), before + 6U);
+  EXPECT_LT((rig.driver.trajectories[before].segments.back().to - w1).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.trajectories[before + 1].segments.back().to - fold_at_w1).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_NE(outcome.reason.find("backed out 1 step"), std::string::npos) << outcome.reason;
+  EXPECT_LT((rig.driver.joints()->position - w2).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
 TEST(ArmSkillsTest, AnAppleLostOnTheWayToTheBinIsAFailedPlaceAndTheArmStillComesBack) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
