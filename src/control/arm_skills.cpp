@@ -30,6 +30,9 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// A held apple whose size no grasp measured (a restart found it in the cup): a large one, 85 mm
+/// (typical apples measure 65-90 mm, US Apple Association size grades).
+constexpr double kUnknownAppleRadiusM = 0.0425;
 /// Two configurations at one place this close in every joint are one look.
 constexpr double kSameLookRad = 0.05;
 /// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
@@ -1110,6 +1113,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     driver_.setVacuum(false);
     return fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
   }
+  held_radius_m_ = radius;
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.holding_apple = true;
@@ -1135,6 +1139,19 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
+  // The apple in the cup is part of the arm until it drops: on orchard_row held apples met
+  // branches on the way to the bin (seals gave way at 150-450 N) that the checker knew of only
+  // as obstacles of the arm's links. It sits on the cup's axis, its skin at the TCP.
+  struct PutDown {
+    planning::ArmCollisionChecker& checker;
+    ~PutDown() { checker.setCarried(std::nullopt); }
+  } put_down{checker_};
+  if (const std::optional<GripperReading> grip = driver_.gripper(); grip && grip->holding) {
+    const double r = held_radius_m_ > 0.0 ? held_radius_m_ : kUnknownAppleRadiusM;
+    checker_.setCarried(planning::CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, r), r, "the held apple"});
+    // It came out of there: the wood round where it hung (its spur, its branch) does not trap it.
+    wood_target_ = poses_.worldTTcp(left) * Eigen::Vector3d(0.0, 0.0, r);
+  }
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
@@ -1213,6 +1230,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   const std::optional<GripperReading> carried = driver_.gripper();
   const bool lost = carried && !carried->holding;
   driver_.setVacuum(false);
+  checker_.setCarried(std::nullopt);
   if (!lost) {
     const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
     if (!released) return aborted("place: aborted while releasing");

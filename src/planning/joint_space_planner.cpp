@@ -298,6 +298,11 @@ struct ArmCollisionChecker::Impl {
 
   /// `shapes` again, inflated by self_collision_padding_m instead (same order, same links).
   std::vector<LinkShape> self_shapes;
+  /// What the arm carries (setCarried), padded like a link; its name; the self_shapes on other
+  /// rigid bodies than its link's, which it can meet.
+  std::optional<LinkShape> carried;
+  std::string carried_name;
+  std::vector<std::size_t> carried_self_targets;
 
   std::vector<PlacedGeometry> place(const Eigen::VectorXd& q) const { return place(model.linkPoses(q), shapes); }
 
@@ -325,7 +330,7 @@ struct ArmCollisionChecker::Impl {
 
 ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                                          const WorldObstacles& obstacles, CollisionCheckConfig config)
-    : impl_(std::make_unique<Impl>(Impl{model, world_T_root, config, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}})) {
+    : impl_(std::make_unique<Impl>(Impl{model, world_T_root, config, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}})) {
   config.validate();
   Impl& d = *impl_;
   const auto& links = model.links();
@@ -375,6 +380,40 @@ ArmCollisionChecker::ArmCollisionChecker(const core::RobotModel& model, const Ei
 ArmCollisionChecker::~ArmCollisionChecker() = default;
 ArmCollisionChecker::ArmCollisionChecker(ArmCollisionChecker&&) noexcept = default;
 ArmCollisionChecker& ArmCollisionChecker::operator=(ArmCollisionChecker&&) noexcept = default;
+
+void ArmCollisionChecker::setCarried(const std::optional<CarriedSphere>& carried) {
+  Impl& d = *impl_;
+  if (!carried) {
+    d.carried.reset();
+    d.carried_self_targets.clear();
+    d.lever = leverArms(d.model, d.shapes);
+    return;
+  }
+  int link = -1;
+  try {
+    link = d.model.linkIndex(carried->link);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(std::string("setCarried: ") + e.what());
+  }
+  if (!(carried->radius > 0.0) || !std::isfinite(carried->radius) || !carried->centre.allFinite()) {
+    throw std::invalid_argument("setCarried: " + carried->name + " needs a finite centre and a positive radius (got " +
+                                std::to_string(carried->radius) + " m)");
+  }
+  core::CollisionShape sphere;
+  sphere.type = core::CollisionShape::Type::kSphere;
+  sphere.origin.translation() = carried->centre;
+  sphere.size.x() = carried->radius;
+  d.carried = makeShape(link, sphere, d.config.link_padding_m);
+  d.carried_name = carried->name;
+  d.carried_self_targets.clear();
+  const int own_body = d.body[static_cast<std::size_t>(link)];
+  for (std::size_t j = 0; j < d.self_shapes.size(); ++j) {
+    if (d.body[static_cast<std::size_t>(d.self_shapes[j].link)] != own_body) d.carried_self_targets.push_back(j);
+  }
+  std::vector<LinkShape> all = d.shapes;
+  all.push_back(*d.carried);
+  d.lever = leverArms(d.model, all);
+}
 
 void ArmCollisionChecker::setOtherArm(const core::RobotModel& other_model, const Eigen::Isometry3d& world_T_other_root,
                                       const std::vector<Eigen::VectorXd>& configurations) {
@@ -497,23 +536,36 @@ StateValidity ArmCollisionChecker::Impl::evaluate(const Eigen::VectorXd& q, Coll
     return found(StateValidity::kOutsideLimits, {}, joint);
   }
   const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
-  const std::vector<PlacedGeometry> placed = place(poses, shapes);
-  if (!self_pairs.empty()) {
+  std::vector<PlacedGeometry> placed = place(poses, shapes);
+  // The carried sphere is checked as one more shape, after the links (index shapes.size()).
+  if (carried) {
+    placed.push_back({carried->geometry,
+                      world_T_root * poses[static_cast<std::size_t>(carried->link)] * carried->link_T_shape,
+                      carried->bounding_radius});
+  }
+  const auto shapeLink = [&](std::size_t i) { return i < shapes.size() ? shapes[i].link : carried->link; };
+  const auto shapeName = [&](std::size_t i) { return i < shapes.size() ? linkName(shapes[i].link) : carried_name; };
+  if (!self_pairs.empty() || carried) {
     const std::vector<PlacedGeometry> placed_self = place(poses, self_shapes);
     for (const auto& [a, b] : self_pairs) {
       if (linksTouch(placed_self, a, b)) return found(StateValidity::kSelfCollision, linkName(a), linkName(b));
+    }
+    for (const std::size_t j : carried_self_targets) {
+      if (touches(placed.back(), placed_self[j])) {
+        return found(StateValidity::kSelfCollision, carried_name, linkName(self_shapes[j].link));
+      }
     }
   }
   if (ground) {
     const fcl::CollisionRequestd request;
     for (std::size_t i = 0; i < placed.size(); ++i) {
       // Links fixed to the root stand on the ground by design.
-      if (body[static_cast<std::size_t>(shapes[i].link)] < 0) continue;
+      if (body[static_cast<std::size_t>(shapeLink(i))] < 0) continue;
       if (placed[i].world_T_shape.translation().z() - placed[i].bounding_radius > ground->d) continue;
       fcl::CollisionResultd result;
       if (fcl::collide(placed[i].geometry.get(), placed[i].world_T_shape, ground.get(), Eigen::Isometry3d::Identity(),
                        request, result) > 0) {
-        return found(StateValidity::kGroundCollision, linkName(shapes[i].link), "the ground");
+        return found(StateValidity::kGroundCollision, shapeName(i), "the ground");
       }
     }
   }
@@ -521,7 +573,7 @@ StateValidity ArmCollisionChecker::Impl::evaluate(const Eigen::VectorXd& q, Coll
     for (std::size_t k = 0; k < obstacles.size(); ++k) {
       if (touches(placed[i], obstacles[k])) {
         if (detail != nullptr) detail->contact_world = contactPoint(placed[i], obstacles[k]);
-        return found(StateValidity::kObstacleCollision, linkName(shapes[i].link), obstacle_names[k]);
+        return found(StateValidity::kObstacleCollision, shapeName(i), obstacle_names[k]);
       }
     }
   }
@@ -534,7 +586,7 @@ StateValidity ArmCollisionChecker::Impl::evaluate(const Eigen::VectorXd& q, Coll
       for (std::size_t k = state.begin; k < state.end; ++k) {
         if (touches(placed[i], other_arm[k])) {
           if (detail != nullptr) detail->other_configuration = static_cast<int>(s);
-          return found(StateValidity::kOtherArmCollision, linkName(shapes[i].link),
+          return found(StateValidity::kOtherArmCollision, shapeName(i),
                        other_link_names[static_cast<std::size_t>(other_arm_links[k])]);
         }
       }

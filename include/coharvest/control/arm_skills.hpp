@@ -226,6 +226,7 @@ class ArmSkills {
   /// link through wood no camera has looked at.
   std::vector<core::JointVector6> trail_;
   std::size_t approach_began_ = 0;  ///< trail_'s size when the last APPROACH_AND_GRASP began
+  double held_radius_m_ = 0.0;      ///< radius of the apple the last grasp took (0: none known)
   void extendTrail(const core::JointVector6& q);
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;

@@ -105,6 +105,14 @@ struct MotionCheck {
 
 struct JointTrajectory;
 
+/// A sphere the arm carries, fixed to one of its links: the apple in the cup.
+struct CarriedSphere {
+  std::string link;                                  ///< the link it is fixed to, e.g. "tcp"
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  ///< in that link's frame (m)
+  double radius = 0.0;                               ///< m, > 0
+  std::string name = "the carried object";          ///< as a refusal names it
+};
+
 /// FCL collision checking of one arm (its links' collision shapes from the RobotModel, posed
 /// by forward kinematics) against the ground, boxes, spheres, an occupancy octree and the
 /// other arm. Pairs of links that cannot move relative to each other, or are connected by
@@ -145,6 +153,11 @@ class ArmCollisionChecker {
   /// points: call it when they changed, not before every query). Throws std::invalid_argument
   /// for an invalid obstacle, leaving the previous obstacles in place.
   void setObstacles(const WorldObstacles& obstacles);
+  /// Checks `carried` (nullopt: nothing) as part of the arm from now on: against the ground,
+  /// the obstacles, the other arm, and the arm's links on other rigid bodies than its own;
+  /// motions are sampled densely enough for its extra reach. Throws std::invalid_argument for
+  /// an unknown link or a radius that is not positive, leaving the previous one in place.
+  void setCarried(const std::optional<CarriedSphere>& carried);
   /// Number of the other arm's configurations checked against (0 without an other arm).
   [[nodiscard]] int otherArmConfigurations() const;
 

@@ -101,14 +101,14 @@ TEST(ArmSkillsWoodTest, WithoutTheMapTheSameMoveIsPlanned) {
 /// A Grasp arm that scanned from its start pose, backed off 0.15 m along the tool and moved
 /// back in: its trail leads out, as from an apple in the canopy. `post`: a fixed box in the way.
 struct InAndOutRig {
-  InAndOutRig(const Eigen::Vector3d& drop, std::optional<Eigen::Vector3d> post)
+  InAndOutRig(const Eigen::Vector3d& drop, std::optional<Eigen::Vector3d> post, bool holding = true)
       : rig(configFor(drop, post), 0, 0), poses(rig.model, rig.config.world_T_base) {
     EXPECT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
     EXPECT_TRUE(rig.skills.run(ArmTask{2, SkillKind::kRetreat, {}, std::nullopt, 0.0}).succeeded());
     outside = rig.driver.joints()->position;
     const Eigen::Vector3d in = poses.worldTTcp(rig.config.initial_q).translation();
     EXPECT_TRUE(rig.skills.run(ArmTask{3, SkillKind::kMoveAlong, {in}, std::nullopt, 0.0}).succeeded());
-    rig.driver.seals = [](const core::JointVector6&) { return true; };
+    rig.driver.seals = [holding](const core::JointVector6&) { return holding; };
     rig.driver.setVacuum(true);
   }
   static ArmConfig configFor(const Eigen::Vector3d& drop, std::optional<Eigen::Vector3d> post) {
@@ -128,7 +128,10 @@ const Eigen::Vector3d kDrop(-0.385, -0.72, 1.20);  // the shipped grasp_arm.yaml
 const Eigen::Vector3d kPost(-0.45, -0.30, 1.45);
 
 TEST(ArmSkillsWoodTest, PlaceBacksOutTheWayItCameWhenTheStraightMoveToTheBinIsBlocked) {
-  InAndOutRig in(kDrop, kPost);
+  // The cup empty, so that the links alone must clear the post (a held apple needs more room:
+  // ArmSkillsTest.PlaceChecksTheHeldApple...); PLACE then reports the apple lost, after the
+  // same moves.
+  InAndOutRig in(kDrop, kPost, false);
   WoodRig& rig = in.rig;
   const core::JointVector6 left = rig.driver.joints()->position;
   std::optional<Eigen::Vector3d> released_at;
@@ -139,8 +142,7 @@ TEST(ArmSkillsWoodTest, PlaceBacksOutTheWayItCameWhenTheStraightMoveToTheBinIsBl
   };
   const std::size_t sent = rig.driver.trajectories.size();
   const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
-  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
-  EXPECT_NE(outcome.reason.find("backed out 1 step(s) the way it came first"), std::string::npos) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("lost on the way to the bin"), std::string::npos) << outcome.reason;
   ASSERT_TRUE(released_at.has_value());
   EXPECT_LT((*released_at - kDrop).norm(), 0.01);
   // Out to where it came from, straight to the bin, straight back, and in again: every move

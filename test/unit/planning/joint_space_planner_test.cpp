@@ -128,6 +128,37 @@ TEST_F(JointSpacePlannerTest, BoxSphereAndOctreeObstaclesAreSeen) {
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), cloud).check(left_), StateValidity::kValid);
 }
 
+TEST_F(JointSpacePlannerTest, ACarriedSphereIsCheckedLikeALinkUntilItIsPutDown) {
+  const Eigen::Isometry3d world_T_tcp = model_.pose(left_, "tcp");
+  // A twig 9 cm ahead of the cup: clear of the arm, not of an apple held in the cup.
+  WorldObstacles twig;
+  twig.spheres.push_back({world_T_tcp * Eigen::Vector3d(0.0, 0.0, 0.09), 0.01});
+  ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), twig);
+  ASSERT_EQ(checker.check(left_), StateValidity::kValid);
+  const int plain_states = checker.motionStates(left_, right_);
+  checker.setCarried(CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, 0.045), 0.04, "the held apple"});
+  EXPECT_EQ(checker.check(left_), StateValidity::kObstacleCollision);
+  EXPECT_EQ(checker.explain(left_).link, "the held apple");
+  EXPECT_EQ(checker.check(right_), StateValidity::kValid);
+  // Its reach beyond the cup makes a move's sampling denser.
+  EXPECT_GT(checker.motionStates(left_, right_), plain_states);
+  checker.setCarried(std::nullopt);
+  EXPECT_EQ(checker.check(left_), StateValidity::kValid);
+  EXPECT_EQ(checker.motionStates(left_, right_), plain_states);
+
+  // Carried into the arm's own forearm: a self-collision naming both.
+  ArmCollisionChecker free(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
+  const Eigen::Vector3d forearm_in_tcp =
+      world_T_tcp.inverse() * model_.pose(left_, "forearm_link").translation();
+  free.setCarried(CarriedSphere{"tcp", forearm_in_tcp, 0.03, "the held apple"});
+  const CollisionDetail self = free.explain(left_);
+  EXPECT_EQ(self.validity, StateValidity::kSelfCollision) << self.describe();
+  EXPECT_EQ(self.link, "the held apple");
+
+  EXPECT_THROW(free.setCarried(CarriedSphere{"no_such_link", Eigen::Vector3d::Zero(), 0.04, "x"}), std::invalid_argument);
+  EXPECT_THROW(free.setCarried(CarriedSphere{"tcp", Eigen::Vector3d::Zero(), 0.0, "x"}), std::invalid_argument);
+}
+
 TEST_F(JointSpacePlannerTest, FreeMoveIsDirect) {
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), {});
   const JointSpacePlanner planner(model_);
