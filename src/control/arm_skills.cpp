@@ -1225,7 +1225,14 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     to_bin = moveToJoints(config_.bin_q, "to the bin");
   }
   if (to_bin.aborted) return aborted(to_bin.reason);
-  if (!to_bin.ok) return fail(to_bin.reason);
+  if (!to_bin.ok) {
+    // An apple still in the cup stays there for the next PLACE; an empty cup left sucking picks
+    // up the next apple it brushes (orchard_row seed 13: it carried one into an approach).
+    if (const std::optional<GripperReading> g = driver_.gripper(); !(g && g->holding)) driver_.setVacuum(false);
+    SkillOutcome o = fail(to_bin.reason);
+    if (const std::optional<GripperReading> g = driver_.gripper()) o.holding_apple = g->holding;
+    return o;
+  }
   // An apple knocked off the cup on the way is not in the bin: say so, after going back.
   const std::optional<GripperReading> carried = driver_.gripper();
   const bool lost = carried && !carried->holding;

@@ -62,6 +62,9 @@ const std::vector<Transition<GraspState>>& graspTable() {
       {G::kVerifying, E::kCommandFailed, Guard::kAlways, G::kPlacing, Action::kSendPlace},
       {G::kVerifying, E::kCommandTimedOut, Guard::kAlways, G::kPlacing, Action::kSendPlace},
       {G::kPlacing, E::kCommandSucceeded, Guard::kAlways, G::kSelectingTarget, Action::kRecordPicked},
+      // A PLACE that failed with the apple still in the cup: place it again before anything
+      // else (the next approach would carry it into the tree); a second failure stops.
+      {G::kPlacing, E::kCommandFailed, Guard::kReportHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
       {G::kPlacing, E::kCommandFailed, Guard::kAlways, G::kSelectingTarget, Action::kNone},
       {G::kPlacing, E::kCommandTimedOut, Guard::kAlways, G::kSelectingTarget, Action::kNone},
       {G::kWaitingForWork, E::kGraphChanged, Guard::kHasTarget, G::kTraversing, Action::kSendMoveAlongPath},
@@ -496,6 +499,8 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
     }
     case Guard::kGraspArmHolding:
       return arm == ArmRole::kGrasp && grasp_arm_holding_;
+    case Guard::kReportHolding:
+      return arm == ArmRole::kGrasp && report != nullptr && report->holding_apple;
     case Guard::kRecoveryScanLeft:
       return recovery_scans_ < config_.max_recovery_scans;
     case Guard::kRescanLeft: {

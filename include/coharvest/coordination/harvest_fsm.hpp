@@ -111,6 +111,8 @@ struct CommandReport {
   /// The process wrapper sets it from the reason; such a failure does not count against the
   /// apple (or blue node).
   bool arm_state_failure = false;
+  /// The Grasp arm's cup holds an apple as the command ends (ArmStatus.holding_apple).
+  bool holding_apple = false;
 };
 
 /// The rule for CommandReport::arm_state_failure, applied to the arm's error_text: a failure
@@ -204,6 +206,7 @@ class HarvestCoordinator {
     kHasLoneBlue,
     kBlueStillLone,
     kGraspArmHolding,
+    kReportHolding,
     kNoApplesKnown,
     kRescanLeft,
     kArmStateFailure,

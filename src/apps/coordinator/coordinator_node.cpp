@@ -151,6 +151,7 @@ std::optional<CommandReport> toReport(const m::ArmStatus& status) {
       return std::nullopt;
   }
   report.target_absent = status.target_absent();
+  report.holding_apple = status.holding_apple();
   report.arm_state_failure = !report.succeeded && coordination::isArmStateFailure(report.reason);
   if (status.has_reached_location()) report.reached_location = fromPoint(status.reached_location());
   return report;

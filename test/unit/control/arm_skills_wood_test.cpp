@@ -173,6 +173,18 @@ TEST(ArmSkillsWoodTest, ADropPointWithoutIkFailsWhereTheArmStands) {
   EXPECT_NE(outcome.reason.find("no IK solution"), std::string::npos) << outcome.reason;
   EXPECT_EQ(in.rig.driver.trajectories.size(), sent);  // it did not back out for nothing
   EXPECT_TRUE(in.rig.driver.gripper()->holding);
+  EXPECT_TRUE(outcome.holding_apple);  // the coordinator has it placed again
+  ASSERT_FALSE(in.rig.driver.vacuum_commands.empty());
+  EXPECT_TRUE(in.rig.driver.vacuum_commands.back()) << "the apple is kept in the cup";
+
+  // The same failure with the cup empty switches the vacuum off: a cup left sucking picks up
+  // the next apple it brushes.
+  InAndOutRig empty(Eigen::Vector3d(-0.30, -0.30, 1.45), kPost, false);
+  const SkillOutcome nothing = empty.rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_FALSE(nothing.succeeded());
+  EXPECT_FALSE(nothing.holding_apple);
+  ASSERT_FALSE(empty.rig.driver.vacuum_commands.empty());
+  EXPECT_FALSE(empty.rig.driver.vacuum_commands.back());
 }
 
 TEST(ArmSkillsWoodTest, AFixedBoxIsNamedWhenItBlocksAMove) {

@@ -510,6 +510,30 @@ TEST_F(HarvestFsmTest, AHeldAppleThatCannotBePlacedWaitsForAPerson) {
   EXPECT_EQ(journal_->progress().picked.count(1), 0U) << "not in the bin: not recorded";
 }
 
+TEST_F(HarvestFsmTest, APlaceThatFailsWithTheAppleStillInTheCupIsMadeAgainBeforeAnythingElse) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
+  blocked.holding_apple = true;
+  answer(ArmRole::kGrasp, blocked);
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace) << "no approach with an apple in the cup";
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).target, 1U);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U);
+}
+
+TEST_F(HarvestFsmTest, APlaceThatFailsWithAnEmptyCupGoesOnToTheNextApple) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  answer(ArmRole::kGrasp, failed("place: the apple was lost on the way to the bin"));
+  EXPECT_NE(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_NE(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U);
+}
+
 TEST_F(HarvestFsmTest, AFreshRunWithAnAppleInTheCupPlacesItThenScans) {
   arms_.receive(coordinator_->start(kGraspHome, now_, true));
   ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
