@@ -89,6 +89,28 @@ Eigen::Isometry3d worldTRoot(const core::RobotModel& model, const Eigen::Isometr
   return world_T_base * model.pose(zero, 0, model.linkIndex("base"));
 }
 
+/// `posture` with each joint from 1 on turned by whole turns to the angle nearest the same
+/// joint of `from`, within the limits (joint 0 is left as given): the same posture, reached
+/// without a joint going the long way round (a wrist turning 2 pi made a PLACE fold 3.3 s).
+core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::JointVector6& from,
+                               const core::RobotModel& model) {
+  constexpr double kTurn = 2.0 * kPi;
+  core::JointVector6 out = posture;
+  for (int j = 1; j < 6; ++j) {
+    const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
+    const double nearest = posture[j] + kTurn * std::round((from[j] - posture[j]) / kTurn);
+    double best = posture[j];
+    for (const double candidate : {nearest, nearest - kTurn, nearest + kTurn}) {
+      if (candidate >= limits.lower && candidate <= limits.upper &&
+          std::abs(candidate - from[j]) < std::abs(best - from[j])) {
+        best = candidate;
+      }
+    }
+    out[j] = best;
+  }
+  return out;
+}
+
 /// What is known without looking: the ground and the config's fixed boxes (the bin).
 planning::WorldObstacles fixedObstacles(const ArmConfig& config) {
   planning::WorldObstacles obstacles;
@@ -1140,7 +1162,7 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
   // The apple in the cup is part of the arm until it drops: on orchard_row held apples met
-  // branches on the way to the bin (seals gave way at 150-450 N) that the checker knew of only
+  // branches on the way to the bin (seals gave way at 290-460 N) that the checker knew of only
   // as obstacles of the arm's links. It sits on the cup's axis, its skin at the TCP.
   struct PutDown {
     planning::ArmCollisionChecker& checker;
@@ -1155,8 +1177,10 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
-  // Where PLACE folded the arm before the turn (empty optional: it turned from `left`).
+  // Where PLACE folded the arm before the turn (empty optional: it turned from `left`), and why
+  // the first fold it tried was not made.
   std::optional<core::JointVector6> folded;
+  std::string fold_refused;
   if (config_.bin_drop_xyz) {
     // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
     // place matters, so the tool keeps its orientation and the move stays short.
@@ -1188,7 +1212,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // refused where the arm stands (low apples: the forearm would meet the pedestal) is
       // tried again after each step back.
       for (;;) {
-        core::JointVector6 fold = *config_.place_fold_q;
+        core::JointVector6 fold = sameTurnsAs(*config_.place_fold_q, currentJoints(), model_);
         fold[0] = currentJoints()[0];
         const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
         if (in.aborted) return aborted(in.reason);
@@ -1196,6 +1220,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
           folded = fold;
           break;
         }
+        if (fold_refused.empty()) fold_refused = in.reason;
         if (in.planned || !step_back()) break;  // stopped mid-fold, or no step back is left
       }
       if (!aborted_why.empty()) return aborted(aborted_why);
@@ -1270,7 +1295,8 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();
   o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
-             (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)");
+             (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)") +
+             (folded || fold_refused.empty() ? "" : " (turned unfolded: " + fold_refused + ")");
   return o;
 }
 

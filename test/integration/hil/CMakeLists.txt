@@ -20,11 +20,15 @@ set(_hil_scenarios
 # restarted coordinator that started before the sim clock reached it stamped its first commands
 # with the steady clock (thousands of seconds) and their deadlines were never reached in sim time.
 # It now waits for the clock (--sim-time, set by the launcher).
+# kill_coordinator failed in CI twice more (session 4, session 5): the Grasp arm turned from apple
+# B to the bin stretched out and swept its wrist through trunk no camera had seen. Reproduced with
+# the scenario pinned to one core (taskset -c 0); since PLACE folds the arm in first (session 6,
+# place_fold_q_deg) 3 of 3 one-core runs passed, and the two-core runs of that session.
 # run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
-# orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 once the
-# Grasp arm matched pinhole-placed apples along their ray and felt for them from before the located
-# surface (their ranges were 4-8 cm too deep); the failing run lost apple A while pulling back. The
-# orchard picks well under 90 % of its ~20 reachable apples (ARCHITECTURE.md, status).
+# orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 and 1 of
+# 2 in session 6 (the failures: apple A's seal gave way at ~280 N while pulling back, after the cup
+# had crept onto a pinhole-placed apple). The orchard picks well under 90 % of its ~20 reachable
+# apples (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)

@@ -581,6 +581,24 @@ TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) 
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, PlaceFoldsWithEveryJointTheShortWayRound) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  // The pick left wrist 3 a whole turn from the fold's -90 deg.
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, 270.0);
+  Rig rig(config);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{17, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_FALSE(rig.driver.trajectories.empty());
+  const core::JointVector6 folded = rig.driver.trajectories.front().segments.back().to;
+  EXPECT_NEAR(folded[5], config.initial_q[5], 1e-9) << "wrist 3 turned a whole turn for nothing";
+  for (int j = 1; j < 5; ++j) EXPECT_NEAR(folded[j], (*config.place_fold_q)[j], 1e-9) << "joint " << j;
+  EXPECT_LT((folded - config.initial_q).cwiseAbs().maxCoeff(), 3.14159265358979323846);
+}
+
 TEST(ArmSkillsTest, PlaceChecksTheHeldAppleAndKeepsItWhereOnlyTheAppleWouldMeetSomething) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
