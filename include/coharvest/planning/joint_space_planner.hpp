@@ -154,7 +154,7 @@ class ArmCollisionChecker {
   /// for an invalid obstacle, leaving the previous obstacles in place.
   void setObstacles(const WorldObstacles& obstacles);
   /// Checks `carried` (nullopt: nothing) as part of the arm from now on: against the ground,
-  /// the obstacles, the other arm, and the arm's links on other rigid bodies than its own;
+  /// the obstacles and the other arm (not the arm's own links, see setCarried's body);
   /// motions are sampled densely enough for its extra reach. Throws std::invalid_argument for
   /// an unknown link or a radius that is not positive, leaving the previous one in place.
   void setCarried(const std::optional<CarriedSphere>& carried);

@@ -146,14 +146,11 @@ TEST_F(JointSpacePlannerTest, ACarriedSphereIsCheckedLikeALinkUntilItIsPutDown) 
   EXPECT_EQ(checker.check(left_), StateValidity::kValid);
   EXPECT_EQ(checker.motionStates(left_, right_), plain_states);
 
-  // Carried into the arm's own forearm: a self-collision naming both.
+  // Not checked against the arm's own links (it refused a PLACE fold the arm can make).
   ArmCollisionChecker free(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
-  const Eigen::Vector3d forearm_in_tcp =
-      world_T_tcp.inverse() * model_.pose(left_, "forearm_link").translation();
+  const Eigen::Vector3d forearm_in_tcp = world_T_tcp.inverse() * model_.pose(left_, "forearm_link").translation();
   free.setCarried(CarriedSphere{"tcp", forearm_in_tcp, 0.03, "the held apple"});
-  const CollisionDetail self = free.explain(left_);
-  EXPECT_EQ(self.validity, StateValidity::kSelfCollision) << self.describe();
-  EXPECT_EQ(self.link, "the held apple");
+  EXPECT_EQ(free.check(left_), StateValidity::kValid);
 
   EXPECT_THROW(free.setCarried(CarriedSphere{"no_such_link", Eigen::Vector3d::Zero(), 0.04, "x"}), std::invalid_argument);
   EXPECT_THROW(free.setCarried(CarriedSphere{"tcp", Eigen::Vector3d::Zero(), 0.0, "x"}), std::invalid_argument);
