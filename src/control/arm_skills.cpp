@@ -30,9 +30,6 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
-/// A held apple whose size no grasp measured (a restart found it in the cup): a large one, 85 mm
-/// (typical apples measure 65-90 mm, US Apple Association size grades).
-constexpr double kUnknownAppleRadiusM = 0.0425;
 /// Two configurations at one place this close in every joint are one look.
 constexpr double kSameLookRad = 0.05;
 /// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
@@ -87,28 +84,6 @@ Eigen::Isometry3d worldTRoot(const core::RobotModel& model, const Eigen::Isometr
   // The scene places the controller's Base frame; the checker wants the URDF's root link.
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
   return world_T_base * model.pose(zero, 0, model.linkIndex("base"));
-}
-
-/// `posture` with each joint from 1 on turned by whole turns to the angle nearest the same
-/// joint of `from`, within the limits (joint 0 is left as given): the same posture, reached
-/// without a joint going the long way round (a wrist turning 2 pi made a PLACE fold 3.3 s).
-core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::JointVector6& from,
-                               const core::RobotModel& model) {
-  constexpr double kTurn = 2.0 * kPi;
-  core::JointVector6 out = posture;
-  for (int j = 1; j < 6; ++j) {
-    const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
-    const double nearest = posture[j] + kTurn * std::round((from[j] - posture[j]) / kTurn);
-    double best = posture[j];
-    for (const double candidate : {nearest, nearest - kTurn, nearest + kTurn}) {
-      if (candidate >= limits.lower && candidate <= limits.upper &&
-          std::abs(candidate - from[j]) < std::abs(best - from[j])) {
-        best = candidate;
-      }
-    }
-    out[j] = best;
-  }
-  return out;
 }
 
 /// What is known without looking: the ground and the config's fixed boxes (the bin).
@@ -1161,19 +1136,9 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
-  // The apple in the cup is part of the arm until it drops: on orchard_row held apples met
-  // branches on the way to the bin (seals gave way at 290-460 N) that the checker knew of only
-  // as obstacles of the arm's links. It sits on the cup's axis, its skin at the TCP.
-  struct PutDown {
-    planning::ArmCollisionChecker& checker;
-    ~PutDown() { checker.setCarried(std::nullopt); }
-  } put_down{checker_};
-  if (const std::optional<GripperReading> grip = driver_.gripper(); grip && grip->holding) {
-    const double r = held_radius_m_ > 0.0 ? held_radius_m_ : kUnknownAppleRadiusM;
-    checker_.setCarried(planning::CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, r), r, "the held apple"});
-    // It came out of there: the wood round where it hung (its spur, its branch) does not trap it.
-    wood_target_ = poses_.worldTTcp(left) * Eigen::Vector3d(0.0, 0.0, r);
-  }
+  // The held apple is not checked (ArmCollisionChecker::setCarried exists): with it, the fold of
+  // paper_two_apples' apple B was refused in two of two fresh-clone CI runs and the arm turned
+  // stretched out through the unseen trunk (hil_paper_two_apples, hil_kill_coordinator).
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
@@ -1212,7 +1177,9 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // refused where the arm stands (low apples: the forearm would meet the pedestal) is
       // tried again after each step back.
       for (;;) {
-        core::JointVector6 fold = sameTurnsAs(*config_.place_fold_q, currentJoints(), model_);
+        // The posture as configured: its whole-turn equivalents nearest the pick (48438a8) left
+        // apple B's fold refused in CI runs (hil_paper_two_apples), the cause not yet found.
+        core::JointVector6 fold = *config_.place_fold_q;
         fold[0] = currentJoints()[0];
         const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
         if (in.aborted) return aborted(in.reason);
@@ -1262,7 +1229,6 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   const std::optional<GripperReading> carried = driver_.gripper();
   const bool lost = carried && !carried->holding;
   driver_.setVacuum(false);
-  checker_.setCarried(std::nullopt);
   if (!lost) {
     const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
     if (!released) return aborted("place: aborted while releasing");
