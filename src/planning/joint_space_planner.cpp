@@ -911,8 +911,12 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     result.status = MoveStatus::kNoPathFound;
     std::ostringstream out;
     out.precision(0);
+    // Name the link and what it meets: "an obstacle" leaves a user guessing which one.
+    const core::JointVector6 at = start + straight.failure_fraction * (goal - start);
+    const CollisionDetail detail = checker.explain(at);
     out << "the straight move is refused " << std::fixed << 100.0 * straight.failure_fraction << " % of the way ("
-        << toString(straight.first_failure) << ") and no detour was allowed";
+        << (detail.validity == StateValidity::kValid ? std::string(toString(straight.first_failure)) : detail.describe())
+        << ") and no detour was allowed";
     result.reason = out.str();
     return result;
   } else {

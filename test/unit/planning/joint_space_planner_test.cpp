@@ -206,6 +206,9 @@ TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeede
   EXPECT_NE(refused.reason.find("no detour was allowed"), std::string::npos) << refused.reason;
   EXPECT_NE(refused.reason.find(std::string(toString(StateValidity::kObstacleCollision))), std::string::npos)
       << refused.reason;
+  // Which link meets what, and where: "an obstacle" alone leaves the user guessing.
+  EXPECT_NE(refused.reason.find(" touches "), std::string::npos) << refused.reason;
+  EXPECT_NE(refused.reason.find(" at ("), std::string::npos) << refused.reason;
   // The same move with nothing in the way is the straight one.
   const ArmCollisionChecker open(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
   const MoveResult straight = planner.planToJoints(open, left_, right_, 7, PathSearch::kStraightOnly);
