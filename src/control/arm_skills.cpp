@@ -761,7 +761,12 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   task_id_ = task.id;
   timings_.clear();
   recoveries_.clear();
-  wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target : std::nullopt;
+  // PLACE keeps the grasp's clearance: with the branch the apple hung from back in the map the
+  // cup stood hemmed in, the fold and every step back were refused a few centimetres out, and
+  // the planned detour swept the stretched arm through the trunk (hil_paper_two_apples, apple B).
+  wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target
+                 : task.kind == SkillKind::kPlace           ? held_centre_
+                                                            : std::nullopt;
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
     case SkillKind::kMoveAlong: return moveAlong(task);
@@ -944,6 +949,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   if (!task.target) return fail("APPROACH_AND_GRASP needs a target");
   extendTrail(currentJoints());
   approach_began_ = trail_.size();
+  held_centre_.reset();
   std::string reason;
   std::optional<PerceivedFrame> frame = stillFrame(reason);
   if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
@@ -1110,7 +1116,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     driver_.setVacuum(false);
     return fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
   }
-  held_radius_m_ = radius;
+  held_centre_ = centre;
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.holding_apple = true;
@@ -1146,6 +1152,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   // the first fold it tried was not made.
   std::optional<core::JointVector6> folded;
   std::string fold_refused;
+  std::string step_refused;  // why the first step back along the trail was not made
   if (config_.bin_drop_xyz) {
     // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
     // place matters, so the tool keeps its orientation and the move stays short.
@@ -1164,7 +1171,10 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         if ((q - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) continue;
         const Motion step = moveToJoints(q, "back the way it came", planning::PathSearch::kStraightOnly);
         if (step.aborted) aborted_why = step.reason;
-        if (!step.ok) return false;
+        if (!step.ok) {
+          if (step_refused.empty()) step_refused = step.reason;
+          return false;
+        }
         backed.push_back(q);
         return true;
       }
@@ -1216,12 +1226,17 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   } else {
     to_bin = moveToJoints(config_.bin_q, "to the bin");
   }
+  // Every result from here says why the arm turned unfolded, failures most of all: a stretched
+  // turn is the one that sweeps the wrist through unseen wood.
+  const std::string unfolded = folded || fold_refused.empty() ? "" : " (turned unfolded: " + fold_refused +
+                                (step_refused.empty() ? "" : "; no step back: " + step_refused) + ")";
+  const auto failed = [&](const std::string& reason) { return fail(reason + unfolded); };
   if (to_bin.aborted) return aborted(to_bin.reason);
   if (!to_bin.ok) {
     // An apple still in the cup stays there for the next PLACE; an empty cup left sucking picks
     // up the next apple it brushes (orchard_row seed 13: it carried one into an approach).
     if (const std::optional<GripperReading> g = driver_.gripper(); !(g && g->holding)) driver_.setVacuum(false);
-    SkillOutcome o = fail(to_bin.reason);
+    SkillOutcome o = failed(to_bin.reason);
     if (const std::optional<GripperReading> g = driver_.gripper()) o.holding_apple = g->holding;
     return o;
   }
@@ -1232,7 +1247,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   if (!lost) {
     const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
     if (!released) return aborted("place: aborted while releasing");
-    if (!*released) return fail("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
+    if (!*released) return failed("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
                                " s after the vacuum was switched off");
   }
   // The coordinator expects the arm back at the node it left: the way it went, reversed.
@@ -1240,19 +1255,19 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     Motion step = moveToJoints(*folded, "back from the bin to the fold", planning::PathSearch::kStraightOnly);
     if (!step.planned && !step.aborted) step = moveToJoints(*folded, "back from the bin to the fold");
     if (step.aborted) return aborted(step.reason);
-    if (!step.ok) return fail(step.reason);
+    if (!step.ok) return failed(step.reason);
   }
   for (auto q = backed.rbegin(); q != backed.rend(); ++q) {
     Motion step = moveToJoints(*q, "back into the tree the way it came out", planning::PathSearch::kStraightOnly);
     if (!step.planned && !step.aborted) step = moveToJoints(*q, "back into the tree the way it came out");
     if (step.aborted) return aborted(step.reason);
-    if (!step.ok) return fail(step.reason);
+    if (!step.ok) return failed(step.reason);
   }
   const Motion back = moveToJoints(left, "back from the bin");
   if (back.aborted) return aborted(back.reason);
-  if (!back.ok) return fail(back.reason);
+  if (!back.ok) return failed(back.reason);
   if (lost) {
-    SkillOutcome o = fail("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
+    SkillOutcome o = failed("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
                           "drop point); back at " + fmt(tcpNow().value_or(Eigen::Vector3d::Zero())));
     o.reached_location = tcpNow();
     return o;
@@ -1262,7 +1277,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   o.reached_location = tcpNow();
   o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
              (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)") +
-             (folded || fold_refused.empty() ? "" : " (turned unfolded: " + fold_refused + ")");
+             unfolded;
   return o;
 }
 

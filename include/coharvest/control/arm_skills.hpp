@@ -226,7 +226,10 @@ class ArmSkills {
   /// link through wood no camera has looked at.
   std::vector<core::JointVector6> trail_;
   std::size_t approach_began_ = 0;  ///< trail_'s size when the last APPROACH_AND_GRASP began
-  double held_radius_m_ = 0.0;      ///< radius of the apple the last grasp took (0: none known)
+  /// Where the apple the last grasp took hung (none: no grasp since the last PLACE). PLACE keeps
+  /// the wood map's target clearance around it: the arm came in through that space, and the
+  /// branch the apple hung from, kept out for the approach, would otherwise hem in the cup.
+  std::optional<Eigen::Vector3d> held_centre_;
   void extendTrail(const core::JointVector6& q);
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
