@@ -233,6 +233,12 @@ std::string_view toString(CommandKind kind) {
 
 bool isArmStateFailure(std::string_view reason) {
   auto has = [&](std::string_view phrase) { return reason.find(phrase) != std::string_view::npos; };
+  // A stall on the approach's own moves (pre-grasp, contact, pull back) is the target's
+  // surroundings holding the arm back, a branch or a neighbouring apple: on orchard_row seed 11
+  // the same contact pose stalled four times in a row, 60 s of a 300 s run.
+  const bool at_the_target =
+      reason.starts_with("pre-grasp ") || reason.starts_with("contact ") || reason.starts_with("pull back ");
+  if (at_the_target && has("did not reach the goal")) return false;
   if (has("start invalid") || has("internal error") || has("did not reach the goal") ||
       has("did not come to rest") || has("no camera frame captured")) {
     return true;

@@ -121,7 +121,9 @@ struct CommandReport {
 /// planned ("waypoint 1/..." with no plan: the first waypoint is a green node already reached,
 /// so only the arm's present pose can be at fault), the arm process threw ("internal error"),
 /// or the driver failed (the arm "did not reach the goal", "did not come to rest", "no camera
-/// frame captured"). Matching is on these phrases anywhere in the text, case-sensitive, since
+/// frame captured"), except where a move of the approach itself ("pre-grasp ", "contact ",
+/// "pull back " at the start) did not reach its goal: there the target's surroundings held the
+/// arm back, and a retry meets them again. Matching is on these phrases anywhere in the text, case-sensitive, since
 /// the arm composes them from fixed strings (src/control/arm_skills.cpp, MoveStatus names).
 [[nodiscard]] bool isArmStateFailure(std::string_view reason);
 

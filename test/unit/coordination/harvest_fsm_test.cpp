@@ -268,6 +268,11 @@ TEST(ArmStateFailure, TellsTheArmsOwnStateFromTheTargets) {
   // Stopped far short of a free-planned goal: a branch the arm did not know of, the target's
   // surroundings; retrying from the same place meets it again.
   EXPECT_FALSE(isArmStateFailure("pre-grasp (0.04, 0.2, 0.96): blocked: the arm stopped 0.46 rad short of the goal after 6.3 s"));
+  // A move of the approach itself that stalled short of its pose: what is round the apple held
+  // it back, and the same pose stalls again (orchard_row seed 11, four times).
+  EXPECT_FALSE(isArmStateFailure("contact (0.208, -0.410, 0.855): the arm did not reach the goal within 5.6 s (largest joint error 0.055 rad)"));
+  EXPECT_FALSE(isArmStateFailure("pre-grasp (-0.203, 0.142, 0.585): the arm did not reach the goal within 5.57 s (largest joint error 0.031 rad)"));
+  EXPECT_FALSE(isArmStateFailure("pull back (0.1, 0.2, 0.3): the arm did not reach the goal within 5 s"));
   EXPECT_FALSE(isArmStateFailure(""));
 }
 
