@@ -86,6 +86,57 @@ Eigen::Isometry3d worldTRoot(const core::RobotModel& model, const Eigen::Isometr
   return world_T_base * model.pose(zero, 0, model.linkIndex("base"));
 }
 
+}  // namespace
+
+core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::JointVector6& from,
+                               const core::RobotModel& model) {
+  constexpr double kTurn = 2.0 * kPi;
+  core::JointVector6 out = posture;
+  for (int j = 1; j < 6; ++j) {
+    const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
+    const double nearest = posture[j] + kTurn * std::round((from[j] - posture[j]) / kTurn);
+    double best = posture[j];
+    for (const double candidate : {nearest, nearest - kTurn, nearest + kTurn}) {
+      if (candidate >= limits.lower && candidate <= limits.upper &&
+          std::abs(candidate - from[j]) < std::abs(best - from[j])) {
+        best = candidate;
+      }
+    }
+    out[j] = best;
+  }
+  return out;
+}
+
+std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
+                                             const core::RobotModel& model) {
+  core::JointVector6 configured = fold_q;
+  configured[0] = from[0];
+  const core::JointVector6 short_way = sameTurnsAs(configured, from, model);
+  std::vector<core::JointVector6> postures{short_way};
+  const auto add = [&](const core::JointVector6& q) {
+    for (const core::JointVector6& p : postures) {
+      if ((p - q).cwiseAbs().maxCoeff() < 1e-6) return;
+    }
+    postures.push_back(q);
+  };
+  // Wrist 1 (joint 3), wrist 2 (joint 4), then both, turned the long way round where the limits
+  // allow: going the short way the wrist may fold through the forearm.
+  for (const std::vector<int>& long_way : {std::vector<int>{3}, std::vector<int>{4}, std::vector<int>{3, 4}}) {
+    core::JointVector6 q = short_way;
+    bool within = true;
+    for (const int j : long_way) {
+      const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
+      q[j] += from[j] > short_way[j] ? 2.0 * kPi : -2.0 * kPi;
+      within = within && q[j] >= limits.lower && q[j] <= limits.upper;
+    }
+    if (within) add(q);
+  }
+  add(configured);
+  return postures;
+}
+
+namespace {
+
 /// What is known without looking: the ground and the config's fixed boxes (the bin).
 planning::WorldObstacles fixedObstacles(const ArmConfig& config) {
   planning::WorldObstacles obstacles;
@@ -1186,12 +1237,27 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // the fruit, which the wood map had not seen (hil_kill_coordinator on one core). A fold
       // refused where the arm stands (low apples: the forearm would meet the pedestal) is
       // tried again after each step back.
+      // Of the ways into the fold (foldPostures) the first whose straight move the checker
+      // passes is taken: the one straight move the short way round met the arm's own wrist
+      // half-way (orchard_row seed 12: forearm_link touches wrist_2_link 39 % of the way), PLACE
+      // stepped back the whole trail, 22 s, and turned stretched out. Over 5,600 random valid picks
+      // (ground only) the configured fold's straight move was free from 61 %, the short way's
+      // from 74 %, one of the postures' from 96 % (ArmSkillsFoldTest.*).
+      const std::string fold_what = "folding in before the turn to the bin";
       for (;;) {
-        // The posture as configured: its whole-turn equivalents nearest the pick (48438a8) left
-        // apple B's fold refused in CI runs (hil_paper_two_apples), the cause not yet found.
-        core::JointVector6 fold = *config_.place_fold_q;
-        fold[0] = currentJoints()[0];
-        const Motion in = moveToJoints(fold, "folding in before the turn to the bin", planning::PathSearch::kStraightOnly);
+        updateOtherArm();
+        updateWoodObstacles();
+        const core::JointVector6 here = currentJoints();
+        const std::vector<core::JointVector6> postures = foldPostures(*config_.place_fold_q, here, model_);
+        // None free: the short way's own move says why (it is refused without moving).
+        core::JointVector6 fold = postures.front();
+        for (const core::JointVector6& p : postures) {
+          if (checker_.check(p) == planning::StateValidity::kValid && checker_.checkMotion(here, p).valid) {
+            fold = p;
+            break;
+          }
+        }
+        const Motion in = moveToJoints(fold, fold_what, planning::PathSearch::kStraightOnly);
         if (in.aborted) return aborted(in.reason);
         if (in.ok) {
           folded = fold;

@@ -91,6 +91,19 @@ struct ScanView {
 [[nodiscard]] std::vector<ScanView> orderScanViews(const ScanViewSettings& views, const Eigen::Isometry3d& tcp_T_camera,
                                                    const Eigen::Vector3d& tcp_now);
 
+/// `posture` with each joint from 1 on turned by whole turns to the angle nearest the same joint
+/// of `from`, within the model's limits (joint 0 as given): the same posture, reached without a
+/// joint going the long way round (a wrist turning 2 pi made a PLACE fold 3.3 s).
+[[nodiscard]] core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::JointVector6& from,
+                                             const core::RobotModel& model);
+
+/// The postures PLACE may fold into from `from`, in the order tried: `fold_q` at `from`'s
+/// shoulder pan with every joint the short way round (sameTurnsAs); the same with wrist 1, wrist
+/// 2, then both turned the long way round (within the limits); `fold_q` as configured. Each is
+/// one straight joint move away; duplicates are left out.
+[[nodiscard]] std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
+                                                           const core::RobotModel& model);
+
 /// The command executors of one arm, written against ArmDriver and plain values. One command
 /// runs at a time (the control thread's); requestAbort() may be called from any thread and makes
 /// the running command stop the arm and end kAborted.

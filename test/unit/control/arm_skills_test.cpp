@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <random>
 
 #include <gtest/gtest.h>
 
@@ -18,6 +19,8 @@ using testing::FakeFramePerception;
 
 using testing::deg;
 using testing::kDeg;
+
+constexpr double kPi = 3.14159265358979323846;
 
 // The Grasp arm of sim/scenes/paper_two_apples.yaml and its apple A.
 const Eigen::Vector3d kAppleA(-0.22, -0.15, 1.40);
@@ -579,6 +582,77 @@ TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) 
   EXPECT_LT((rig.driver.trajectories[2].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((rig.driver.joints()->position - pick).cwiseAbs().maxCoeff(), 0.02);
   EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
+TEST(ArmSkillsTest, PlaceFoldsWithEveryJointTheShortWayRound) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  // The pick left wrist 3 a whole turn from the fold's -90 deg.
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, 270.0);
+  Rig rig(config);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{17, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_FALSE(rig.driver.trajectories.empty());
+  const core::JointVector6 folded = rig.driver.trajectories.front().segments.back().to;
+  EXPECT_NEAR(folded[5], config.initial_q[5], 1e-9) << "wrist 3 turned a whole turn for nothing";
+  for (int j = 1; j < 5; ++j) EXPECT_NEAR(folded[j], (*config.place_fold_q)[j], 1e-9) << "joint " << j;
+  EXPECT_LT((folded - config.initial_q).cwiseAbs().maxCoeff(), kPi);
+}
+
+TEST(ArmSkillsFoldTest, PosturesAreTheShortWayThenAWristTheLongWayThenAsConfigured) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const core::JointVector6 fold = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  const core::JointVector6 pick = deg(-49.2, -50.0, 77.5, -100.0, -126.4, 270.0);
+  const std::vector<core::JointVector6> postures = foldPostures(fold, pick, model);
+  ASSERT_EQ(postures.size(), 5U);
+  for (const core::JointVector6& p : postures) EXPECT_NEAR(p[0], pick[0], 1e-12) << "the pick's pan is kept";
+  const core::JointVector6& short_way = postures[0];
+  for (int j = 1; j < 6; ++j) EXPECT_LE(std::abs(short_way[j] - pick[j]), kPi + 1e-9) << "joint " << j;
+  EXPECT_NEAR(short_way[5], 270.0 * kDeg, 1e-9);
+  // Wrist 1 stands at -100 deg, the fold's at 9.7: the long way ends at -350.3.
+  EXPECT_NEAR(postures[1][3], -350.3 * kDeg, 1e-9);
+  EXPECT_NEAR(postures[1][4], short_way[4], 1e-12);
+  // Wrist 2 stands at -126.4, the fold's at -179.2: the long way ends at 180.8.
+  EXPECT_NEAR(postures[2][4], 180.8 * kDeg, 1e-9);
+  EXPECT_NEAR(postures[2][3], short_way[3], 1e-12);
+  EXPECT_NEAR(postures[3][3], postures[1][3], 1e-12);
+  EXPECT_NEAR(postures[3][4], postures[2][4], 1e-12);
+  core::JointVector6 configured = fold;
+  configured[0] = pick[0];
+  EXPECT_LT((postures[4] - configured).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(ArmSkillsFoldTest, SomePostureFoldsFreeFromNearlyEveryPickWhereTheConfiguredOneOftenMeetsTheWrist) {
+  // Random valid picks in front of the Grasp arm (ground only): the straight move into the
+  // configured fold self-collides from about two in five; one of foldPostures' is free from
+  // nearly all (8,000 draws: 61 % and 96 %).
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const ArmConfig config = graspConfig();
+  const planning::ArmCollisionChecker checker = skillsChecker(model, config);
+  const core::JointVector6 fold = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int valid = 0;
+  int configured_free = 0;
+  int some_free = 0;
+  for (int k = 0; k < 700; ++k) {
+    const core::JointVector6 pick = deg(60.0 * u(rng), -45.0 + 40.0 * u(rng), 35.0 + 60.0 * u(rng), 10.0 + 170.0 * u(rng),
+                                        -179.2 + 120.0 * u(rng), -90.0 + 100.0 * u(rng));
+    if (checker.check(pick) != planning::StateValidity::kValid) continue;
+    ++valid;
+    const auto free = [&](const core::JointVector6& p) {
+      return checker.check(p) == planning::StateValidity::kValid && checker.checkMotion(pick, p).valid;
+    };
+    const std::vector<core::JointVector6> postures = foldPostures(fold, pick, model);
+    if (free(postures.back())) ++configured_free;
+    if (std::any_of(postures.begin(), postures.end(), free)) ++some_free;
+  }
+  ASSERT_GT(valid, 300);
+  EXPECT_LT(configured_free, 0.75 * valid) << "the configured fold alone: " << configured_free << " of " << valid;
+  EXPECT_GT(some_free, 0.9 * valid) << some_free << " of " << valid;
 }
 
 TEST(ArmSkillsTest, AFoldRefusedWhereThePickWasIsTriedAgainAfterAStepBackAlongTheTrail) {
