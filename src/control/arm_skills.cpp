@@ -554,11 +554,18 @@ bool ArmSkills::escapeIsFree(const core::JointVector6& start, const core::JointV
     }
     const planning::CollisionDetail d = checker_.explain(q);
     if (d.validity == planning::StateValidity::kValid) continue;
-    // Only the contact the arm already stands in may persist, so the escape cannot start a new one.
+    // Only the contact the arm already stands in may persist, so the escape cannot start a new
+    // one. Between the arm's own links that contact may slide from one link of a cluster to the
+    // next (shoulder_link touches wrist_2_link, then gripper_link, as the wrist swings clear): a
+    // self-contact that keeps one of the two links is the same contact.
     const bool same_pair = d.validity == contact.validity &&
                            ((d.link == contact.link && d.other == contact.other) ||
                             (d.link == contact.other && d.other == contact.link));
-    if (!same_pair) return false;
+    const bool slid = d.validity == planning::StateValidity::kSelfCollision &&
+                      contact.validity == planning::StateValidity::kSelfCollision &&
+                      (d.link == contact.link || d.link == contact.other || d.other == contact.link ||
+                       d.other == contact.other);
+    if (!same_pair && !slid) return false;
   }
   return true;
 }
@@ -578,6 +585,16 @@ std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string
     if (const auto q = planner_.ik().nearest(config_.world_T_base.inverse() * back, start)) {
       escapes.emplace_back(*q, "back " + fmt(back.translation()) + " along -tool z");
     }
+  }
+  // Where the arm came from: the path there was checked and, unlike a scan viewpoint across the
+  // workspace, it lies a few degrees back. A branch that stopped a low approach pushed the arm
+  // into a self-contact (upper_arm_link touches camera_link) from which neither the retreat nor
+  // the one scan viewpoint was free, and every later command failed (orchard_row seed 13).
+  constexpr std::size_t kTrailEscapes = 3;
+  std::size_t trail_escapes = 0;
+  for (auto q = trail_.rbegin(); q != trail_.rend() && trail_escapes < kTrailEscapes; ++q) {
+    if ((*q - start).cwiseAbs().maxCoeff() < 1e-3) continue;
+    escapes.emplace_back(*q, "the way it came, " + std::to_string(++trail_escapes) + " segment(s) back");
   }
   std::vector<std::size_t> order(config_.scan_viewpoints.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -606,7 +623,7 @@ std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string
   }
   Motion m;
   m.reason = what + ": the arm stands in a contact (" + from + ") and no escape (" +
-             std::to_string(escapes.size()) + " tried: retreat, scan viewpoints" + (config_.home_q ? ", home_q" : "") +
+             std::to_string(escapes.size()) + " tried: retreat, the way it came, scan viewpoints" + (config_.home_q ? ", home_q" : "") +
              ") is free beyond the first " + std::to_string(config_.motion.recovery_relax_deg) + " deg";
   recoveries_ += (recoveries_.empty() ? "" : "; ") + std::string("from '") + from + "': no free escape";
   return m;
@@ -1193,9 +1210,8 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
-  // The held apple is not checked (ArmCollisionChecker::setCarried exists): with it, the fold of
-  // paper_two_apples' apple B was refused in two of two fresh-clone CI runs and the arm turned
-  // stretched out through the unseen trunk (hil_paper_two_apples, hil_kill_coordinator).
+  // The held apple is not checked (ArmCollisionChecker::setCarried exists; session 6 tried it,
+  // then without the clearance round where the apple hung, which PLACE keeps since 4e4a3ee).
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;

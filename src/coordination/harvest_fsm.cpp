@@ -239,7 +239,7 @@ bool isArmStateFailure(std::string_view reason) {
   const bool at_the_target =
       reason.starts_with("pre-grasp ") || reason.starts_with("contact ") || reason.starts_with("pull back ");
   if (at_the_target && has("did not reach the goal")) return false;
-  if (has("start invalid") || has("internal error") || has("did not reach the goal") ||
+  if (has("start invalid") || has("stands in a contact") || has("internal error") || has("did not reach the goal") ||
       has("did not come to rest") || has("no camera frame captured")) {
     return true;
   }

@@ -117,7 +117,8 @@ struct CommandReport {
 
 /// The rule for CommandReport::arm_state_failure, applied to the arm's error_text: a failure
 /// before the arm left its start says nothing about the target. That is: the arm's current
-/// configuration is itself invalid ("start invalid"), the first leg of a move could not be
+/// configuration is itself invalid ("start invalid", or it "stands in a contact" no escape
+/// move could leave), the first leg of a move could not be
 /// planned ("waypoint 1/..." with no plan: the first waypoint is a green node already reached,
 /// so only the arm's present pose can be at fault), the arm process threw ("internal error"),
 /// or the driver failed (the arm "did not reach the goal", "did not come to rest", "no camera

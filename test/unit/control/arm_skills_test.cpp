@@ -826,6 +826,35 @@ TEST(ArmSkillsTest, AnArmLeftInAContactEscapesBeforeTheCommandedMove) {
   }
 }
 
+TEST(ArmSkillsTest, AnArmPushedIntoAContactEscapesTheWayItCameFirst) {
+  ArmConfig config = graspConfig();
+  config.world_T_base.translation().z() = 0.45;
+  config.motion.recovery_retreat_m = 0.0;  // no retreat: the trail or the scan viewpoint
+  const core::JointVector6 viewpoint = config.scan_viewpoints.back();
+  const core::JointVector6 elsewhere = config.scan_viewpoints.front();
+  config.scan_viewpoints = {viewpoint};
+  config.initial_q = viewpoint;
+  Rig rig(config);
+  const planning::ArmCollisionChecker checker = skillsChecker(rig.model, config);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  const Eigen::Vector3d there = rig.skills.poses().worldTTcp(elsewhere).translation();
+  ASSERT_TRUE(rig.skills.run(ArmTask{2, SkillKind::kMoveAlong, {there}, std::nullopt, 0.0}).succeeded());
+  const core::JointVector6 arrived = rig.driver.joints()->position;
+  // A branch pushes the arm 1.5 deg into a contact beside where it arrived (shoulder_link
+  // touches wrist_2_link; on the way back the contact slides to gripper_link for a degree).
+  const std::optional<core::JointVector6> stuck = justInsideAContact(checker, arrived, 1.5);
+  ASSERT_TRUE(stuck.has_value()) << "no self or ground contact near where the move ended";
+  rig.driver.holdPosition(*stuck);
+  const std::size_t sent = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{3, SkillKind::kMoveAlong, {there}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.recoveries();
+  EXPECT_NE(rig.skills.recoveries().find("via the way it came, 1 segment(s) back"), std::string::npos)
+      << rig.skills.recoveries();
+  ASSERT_GT(rig.driver.trajectories.size(), sent);
+  const planning::JointTrajectory& escape = rig.driver.trajectories[sent];
+  EXPECT_LT((escape.sample(escape.duration()).position - arrived).cwiseAbs().maxCoeff(), 1e-6) << "back where it was";
+}
+
 TEST(ArmSkillsTest, AnArmDeepInAContactRefusesToDragItsLinksOut) {
   ArmConfig config = graspConfig();
   config.world_T_base.translation().z() = 0.45;

@@ -257,6 +257,10 @@ TEST_F(HarvestFsmTest, ZeroRescanRoundsTurnRescansOff) {
 TEST(ArmStateFailure, TellsTheArmsOwnStateFromTheTargets) {
   EXPECT_TRUE(isArmStateFailure("waypoint 1/2 (0.1, 0.2, 0.3): start invalid (collision with the other arm)"));
   EXPECT_TRUE(isArmStateFailure("approach: start invalid"));
+  // orchard_row seed 13: 17 apples abandoned, each for the arm's own stuck pose.
+  EXPECT_TRUE(isArmStateFailure("waypoint 1/1 (-0.440, -0.585, 0.966): the arm stands in a contact (self-collision: "
+                                "upper_arm_link touches camera_link) and no escape (2 tried: retreat, scan viewpoints) "
+                                "is free beyond the first 5.000000 deg"));
   EXPECT_TRUE(isArmStateFailure("waypoint 1/1 (0.1, 0.2, 0.3): no IK solution"));
   EXPECT_TRUE(isArmStateFailure("internal error: bad optional access"));
   EXPECT_TRUE(isArmStateFailure("waypoint 2/3 (0, 0, 0): the arm did not reach the goal within 4 s"));
