@@ -24,6 +24,11 @@ set(_hil_scenarios
 # B to the bin stretched out and swept its wrist through trunk no camera had seen. Reproduced with
 # the scenario pinned to one core (taskset -c 0); since PLACE folds the arm in first (session 6,
 # place_fold_q_deg) 3 of 3 one-core runs passed, and the two-core runs of that session.
+# paper_two_apples and kill_coordinator then failed in fresh-clone CI once each (session 6, and at
+# 69ee124 in session 7), the same way: after apple B's grasp the wood map put back the branch
+# within target_clearance_m of where B hung, the PLACE fold and every step back were refused a few
+# cm out, and the planned detour swept the stretched arm through the trunk (1 of 6 local runs).
+# PLACE keeps that clearance since 4e4a3ee: 8 of 8 local runs passed, 5 of them on B's route.
 # run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
 # orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 and 1 of
 # 2 in session 6 (the failures: apple A's seal gave way at ~280 N while pulling back, after the cup
