@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <type_traits>
+#include <utility>
 
 namespace coharvest::planning {
 namespace {
@@ -314,6 +315,66 @@ SphericalShellWorkspace SphericalShellWorkspace::ur5(const Eigen::Vector3d& base
   workspace.centre = base_origin_world + Eigen::Vector3d(0.0, 0.0, 0.089159);
   workspace.inner_radius_m = 0.15;
   workspace.outer_radius_m = 0.85;
+  return workspace;
+}
+
+double SphericalShellWorkspace::farthestTipReach(const core::UrInverseKinematics& ik) {
+  const Eigen::Vector3d shoulder(0.0, 0.0, ik.dh().d1);
+  const auto reach = [&](const core::JointVector6& q) { return (ik.forward(q).translation() - shoulder).norm(); };
+  // 12 steps a joint (30 degrees) put a start within reach of the one maximum's basin; the
+  // ascent from the best few then settles it to well under a millimetre.
+  constexpr int kSteps = 12;
+  constexpr double kPi = 3.14159265358979323846;
+  std::vector<std::pair<double, core::JointVector6>> starts;
+  core::JointVector6 q = core::JointVector6::Zero();
+  for (int a = 0; a < kSteps; ++a) {
+    for (int b = 0; b < kSteps; ++b) {
+      for (int c = 0; c < kSteps; ++c) {
+        for (int d = 0; d < kSteps; ++d) {
+          q << 0.0, -kPi + 2.0 * kPi * a / kSteps, -kPi + 2.0 * kPi * b / kSteps, -kPi + 2.0 * kPi * c / kSteps,
+              -kPi + 2.0 * kPi * d / kSteps, 0.0;
+          starts.emplace_back(reach(q), q);
+        }
+      }
+    }
+  }
+  constexpr std::size_t kAscents = 8;
+  std::partial_sort(starts.begin(), starts.begin() + kAscents, starts.end(),
+                    [](const auto& x, const auto& y) { return x.first > y.first; });
+  double best = 0.0;
+  for (std::size_t s = 0; s < kAscents; ++s) {
+    auto [value, at] = starts[s];
+    for (double step = 0.2; step > 1e-6;) {
+      bool improved = false;
+      for (int joint = 1; joint <= 4; ++joint) {
+        for (const double delta : {step, -step}) {
+          core::JointVector6 next = at;
+          next[joint] += delta;
+          const double r = reach(next);
+          if (r > value) {
+            value = r;
+            at = next;
+            improved = true;
+          }
+        }
+      }
+      if (!improved) step *= 0.5;
+    }
+    best = std::max(best, value);
+  }
+  return best;
+}
+
+SphericalShellWorkspace SphericalShellWorkspace::ofTipReach(const core::UrInverseKinematics& ik,
+                                                            const Eigen::Vector3d& base_origin_world,
+                                                            double beyond_tip_m) {
+  if (!std::isfinite(beyond_tip_m) || beyond_tip_m < 0.0) {
+    throw std::invalid_argument("SphericalShellWorkspace::ofTipReach: beyond_tip_m is " + number(beyond_tip_m) +
+                                "; it must be >= 0 m (an apple's radius)");
+  }
+  SphericalShellWorkspace workspace = ur5(base_origin_world);
+  workspace.centre = base_origin_world + Eigen::Vector3d(0.0, 0.0, ik.dh().d1);
+  workspace.outer_radius_m = farthestTipReach(ik) + beyond_tip_m;
   return workspace;
 }
 

@@ -12,6 +12,8 @@
 
 #include <Eigen/Core>
 
+#include "coharvest/core/ur_inverse_kinematics.hpp"
+
 namespace coharvest::planning {
 
 /// The coordinator's graph G = (N, E) in the world frame, with the seed paper's semantics
@@ -85,6 +87,19 @@ struct SphericalShellWorkspace {
   /// params.md section 7; it agrees with |a2| + |a3| = 0.817 m plus the wrist), inner radius
   /// 0.15 m (the base column: the base is 0.149 m across).
   [[nodiscard]] static SphericalShellWorkspace ur5(const Eigen::Vector3d& base_origin_world);
+  /// The apple centres a UR arm's tip can touch: centre at the shoulder (DH d1 above
+  /// `base_origin_world`), outer radius farthestTipReach(ik) plus `beyond_tip_m` (the cup
+  /// touches the skin; the centre lies one apple radius further on), inner radius as ur5().
+  /// The flange's 0.85 m plus the tool length is no bound for the tip: with the elbow straight
+  /// and the wrist turned out the UR5's TCP reaches 1.085 m from the shoulder, and the shell
+  /// built on 0.85 + 0.16 m kept 28 of 101 apples the simulator's IK reaches on orchard_row
+  /// (seeds 11-15) out of the graph for good.
+  [[nodiscard]] static SphericalShellWorkspace ofTipReach(const core::UrInverseKinematics& ik,
+                                                          const Eigen::Vector3d& base_origin_world, double beyond_tip_m);
+  /// The farthest `ik`'s tip frame gets from the shoulder (the point of joint 1's axis at DH
+  /// d1) over all joint values (limits not applied), m: a grid over q2..q5 (q1 turns about the
+  /// shoulder, q6 about the tool axis: neither changes it), refined by coordinate ascent.
+  [[nodiscard]] static double farthestTipReach(const core::UrInverseKinematics& ik);
   /// Throws std::invalid_argument unless 0 <= inner < outer and all values are finite.
   void validate() const;
   [[nodiscard]] bool contains(const Eigen::Vector3d& point_world) const;

@@ -18,6 +18,7 @@
 #include "coharvest/core/errors.hpp"
 #include "coharvest/core/resource_paths.hpp"
 #include "coharvest/core/robot_model.hpp"
+#include "coharvest/core/ur_inverse_kinematics.hpp"
 #include "coharvest/coordination/harvest_journal.hpp"
 #include "coharvest/reporting/graph_export.hpp"
 #include "coharvest/reporting/graph_rendering.hpp"
@@ -197,13 +198,17 @@ int run(const Options& options) {
   if (!std::isfinite(options.heartbeat_timeout_s) || options.heartbeat_timeout_s <= 0.0) {
     throw CLI::ValidationError("--heartbeat-timeout-s", "must be > 0 seconds");
   }
-  // SphericalShellWorkspace::ur5 bounds the flange (the UR5's 0.85 m reach); the vacuum cup's
-  // TCP is 0.16 m beyond it (models/ur5/ur5.urdf, joint gripper-tcp), so an apple centre that
-  // far further out can still be touched. Unreachable apples inside this shell are caught by the
-  // arm's IK and abandoned after max_pick_attempts.
-  constexpr double kFlangeToTcpM = 0.16;
-  coharvest::planning::SphericalShellWorkspace workspace = coharvest::planning::SphericalShellWorkspace::ur5(setup.base);
-  workspace.outer_radius_m += kFlangeToTcpM;
+  // The graph keeps apples whose centre the vacuum cup's TCP can touch: as far from the shoulder
+  // as the TCP gets (1.085 m for the UR5 with its 0.16 m cup, computed from the model) plus a
+  // typical apple's radius (65-90 mm fruit). Unreachable apples inside this shell are caught by
+  // the arm's IK and abandoned after max_pick_attempts.
+  constexpr double kTypicalAppleRadiusM = 0.04;
+  const coharvest::core::UrInverseKinematics ur5_tcp(
+      coharvest::core::RobotModel::fromUrdfFile(coharvest::core::findDataFile("models/ur5/ur5.urdf")), "base", "tcp");
+  const coharvest::planning::SphericalShellWorkspace workspace =
+      coharvest::planning::SphericalShellWorkspace::ofTipReach(ur5_tcp, setup.base, kTypicalAppleRadiusM);
+  log("workspace: apple centres " + std::to_string(workspace.inner_radius_m) + "-" +
+      std::to_string(workspace.outer_radius_m) + " m from the Grasp arm's shoulder");
   c::HarvestJournal journal(options.journal, workspace.predicate());
   const c::RecoveryReport& recovery = journal.recovery();
   log("journal " + options.journal + ": " + std::to_string(recovery.records_replayed) + " record(s) replayed, " +

@@ -8,6 +8,10 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "coharvest/core/resource_paths.hpp"
+#include "coharvest/core/robot_model.hpp"
+#include "coharvest/core/ur_inverse_kinematics.hpp"
+
 namespace coharvest::planning {
 namespace {
 
@@ -51,6 +55,37 @@ TEST(SphericalShellWorkspace, Ur5IsCentredOnTheShoulder) {
   EXPECT_NEAR(shell.outer_radius_m, 0.85, 1e-12);
   EXPECT_TRUE(shell.contains({0.5 + 0.84, 0.0, 0.089159}));
   EXPECT_FALSE(shell.contains({0.5 + 0.86, 0.0, 0.089159}));
+}
+
+TEST(SphericalShellWorkspace, TipReachIsTheFarthestTheUr5CupGetsFromTheShoulder) {
+  const core::UrInverseKinematics ik(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf")), "base",
+                                     "tcp");
+  const double reach = SphericalShellWorkspace::farthestTipReach(ik);
+  // Maximised independently from the UR5 DH table (shared/data/ur5/params.md) with the 0.16 m
+  // cup on d6: 1.0846 m, elbow straight, wrist turned out.
+  EXPECT_NEAR(reach, 1.0846, 0.001);
+  // No configuration gets the tip farther, and random ones come close.
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> angle(-3.14159, 3.14159);
+  const Eigen::Vector3d shoulder(0.0, 0.0, ik.dh().d1);
+  double farthest_sampled = 0.0;
+  for (int i = 0; i < 20000; ++i) {
+    core::JointVector6 q;
+    for (int j = 0; j < 6; ++j) q[j] = angle(random);
+    farthest_sampled = std::max(farthest_sampled, (ik.forward(q).translation() - shoulder).norm());
+  }
+  EXPECT_LE(farthest_sampled, reach + 1e-9);
+  EXPECT_GT(farthest_sampled, reach - 0.02);
+
+  const SphericalShellWorkspace shell = SphericalShellWorkspace::ofTipReach(ik, {0.5, 0.0, 0.0}, 0.04);
+  EXPECT_NEAR(shell.centre.z(), 0.089159, 1e-6);
+  EXPECT_NEAR(shell.outer_radius_m, reach + 0.04, 1e-12);
+  // An apple centre 1.10 m out (the cup on its skin 1.06 m out) is in; the flange-based shell
+  // (0.85 + 0.16 m) left it out.
+  EXPECT_TRUE(shell.contains({0.5 + 1.10, 0.0, 0.089159}));
+  EXPECT_FALSE(shell.contains({0.5 + reach + 0.05, 0.0, 0.089159}));
+  EXPECT_THAT(messageOf([&] { (void)SphericalShellWorkspace::ofTipReach(ik, Eigen::Vector3d::Zero(), -0.01); }),
+              HasSubstr("beyond_tip_m"));
 }
 
 TEST(SphericalShellWorkspace, RejectsInvertedRadii) {
