@@ -825,6 +825,23 @@ const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eige
   return best;
 }
 
+const LocatedApple* ArmSkills::hiddenAt(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
+  const Eigen::Vector3d p = frame.world_T_camera.inverse(Eigen::Isometry) * target;
+  if (p.z() <= 0.0) return nullptr;
+  const double u = intrinsics_.cx + intrinsics_.fx * p.x() / p.z();
+  const double v = intrinsics_.cy + intrinsics_.fy * p.y() / p.z();
+  const LocatedApple* best = nullptr;
+  for (const LocatedApple& apple : frame.apples) {
+    const perception::PixelBox& box = apple.detection.box;
+    if (apple.method != perception::LocalizationMethod::kPinhole || u < box.x1 || u > box.x2 || v < box.y1 ||
+        v > box.y2) {
+      continue;
+    }
+    if (best == nullptr || box.area() < best->detection.box.area()) best = &apple;
+  }
+  return best;
+}
+
 SkillOutcome ArmSkills::run(const ArmTask& task) {
   task_id_ = task.id;
   timings_.clear();
@@ -1039,17 +1056,24 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
       break;
     }
   }
-  if (seen == nullptr) {
+  // Leaves across the fruit leave depth that fits no apple: the detector boxes it, the pinhole
+  // range of the part it sees is a guess. The graph's place for it, fused over earlier looks, is
+  // better (orchard_row seed 12: 8 apples marked empty this way while they hung 1-2 cm from the
+  // node, the box right there). The cup pushes through leaves.
+  const LocatedApple* hidden = seen == nullptr ? hiddenAt(*frame, *task.target) : nullptr;
+  if (seen == nullptr && hidden == nullptr) {
     SkillOutcome o = fail("approach: no apple detected within " + std::to_string(config_.grasp.target_gate_m) +
                           " m of the target " + fmt(*task.target) + " (" + std::to_string(frame->apples.size()) +
                           " detection(s) in view" + relooked + ")");
     o.target_absent = true;
     return o;
   }
-  Eigen::Vector3d centre = seen->position_world;
-  double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m : seen->diameter_m);
+  if (seen == nullptr) relooked += ", partly hidden: approached where the graph has it";
+  Eigen::Vector3d centre = seen != nullptr ? seen->position_world : *task.target;
+  double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m
+                                                       : (seen != nullptr ? seen : hidden)->diameter_m);
   // How the last look placed the apple, and from how far.
-  bool by_pinhole = seen->method == perception::LocalizationMethod::kPinhole;
+  bool by_pinhole = seen == nullptr || seen->method == perception::LocalizationMethod::kPinhole;
   double look_range = (centre - frame->world_T_camera.translation()).norm();
   // Approach along the camera's line of sight: the side of the apple the camera sees is free.
   // At the end of an In-Image path the camera (8.5 cm off the tool axis) may look at the apple
@@ -1104,6 +1128,12 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     const std::optional<PerceivedFrame> live = stillFrame(reason);
     if (!live) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
     const LocatedApple* again = nearestTo(*live, centre);
+    if (again == nullptr && hiddenAt(*live, centre) != nullptr) {
+      // Still boxed where it was, still without a depth fit: keep the aim, feel for the skin.
+      by_pinhole = true;
+      look_range = (centre - live->world_T_camera.translation()).norm();
+      break;
+    }
     if (again == nullptr) {
       SkillOutcome o = fail("approach: the target left the view at the pre-grasp pose (no detection within " +
                             std::to_string(config_.grasp.target_gate_m) + " m of " + fmt(centre) + ")");

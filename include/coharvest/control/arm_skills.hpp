@@ -199,6 +199,10 @@ class ArmSkills {
   /// Returns how many apples went out (partly hidden ones may be left out).
   std::size_t publishAtViewpoint(const PerceivedFrame& frame);
   [[nodiscard]] const LocatedApple* nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const;
+  /// A detection whose box covers where `target` projects in the frame and that depth could not
+  /// place (the pinhole model did: no depth on it, or depth that fits no apple, as leaves across
+  /// the fruit give): the target, partly hidden. A depth-placed box there is another apple.
+  [[nodiscard]] const LocatedApple* hiddenAt(const PerceivedFrame& frame, const Eigen::Vector3d& target) const;
   [[nodiscard]] core::JointVector6 currentJoints() const;
   [[nodiscard]] SkillOutcome fail(std::string reason) const;
   [[nodiscard]] SkillOutcome aborted(std::string reason);

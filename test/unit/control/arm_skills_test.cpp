@@ -452,6 +452,39 @@ TEST(ArmSkillsTest, AnAppleMissedFromItsNodeIsLookedForAgainAsTheNodeFirstLooked
   EXPECT_NE(absent.reason.find("looked again"), std::string::npos) << absent.reason;
 }
 
+TEST(ArmSkillsTest, AnAppleLeavesHideIsApproachedWhereTheGraphHasItAndFeltFor) {
+  // Leaves across apple A: its box is where A projects, its depth fits no apple, and the
+  // pinhole range of the part in view puts it twice as far as it is, far outside the gate.
+  ArmConfig config = graspConfig();
+  config.grasp.seal_search_m = 0.03;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.perception.occluded = [](const Eigen::Vector3d&) { return true; };
+  rig.perception.occluded_range_scale = 2.0;
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  bool pushed = false;
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    const double d = (poses.worldTTcp(q).translation() - kAppleA).norm();
+    pushed = pushed || d < 0.04 - 0.012;
+    return std::abs(d - 0.04) <= 0.012;
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{13, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_FALSE(pushed);
+  EXPECT_NE(outcome.reason.find("partly hidden"), std::string::npos) << outcome.reason;
+
+  // A box there that depth places 12 cm nearer is another apple in front: A counts as absent.
+  Rig front;
+  const Eigen::Vector3d camera = poses.worldTCamera(front.config.initial_q).translation();
+  const Eigen::Vector3d nearer = kAppleA - 0.12 * (kAppleA - camera).normalized();
+  front.perception.apples = {nearer};
+  const SkillOutcome absent = front.skills.run(ArmTask{14, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_EQ(absent.result, SkillResult::kFailed);
+  EXPECT_TRUE(absent.target_absent) << absent.reason;
+  EXPECT_TRUE(front.driver.vacuum_commands.empty());
+}
+
 TEST(ArmSkillsTest, ScanLeavesOutPartlyHiddenApplesWhosePinholeRangeIsAGuess) {
   const Eigen::Vector3d hidden = kAppleA + Eigen::Vector3d(0.0, 0.12, 0.0);
   const auto count = [](const Rig& rig, perception::PinholeReason reason) {

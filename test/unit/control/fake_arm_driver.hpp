@@ -152,10 +152,19 @@ class FakeFramePerception : public FramePerception {
         a.method = perception::LocalizationMethod::kPinhole;
         a.pinhole_reason = perception::PinholeReason::kNoDepth;
       }
+      // The box the apple fills in the image (the driver's frames have these intrinsics).
+      const Eigen::Vector3d in_camera = out.world_T_camera.inverse(Eigen::Isometry) * p;
+      if (in_camera.z() > 0.0) {
+        const double u = 320.0 + 615.0 * in_camera.x() / in_camera.z();
+        const double v = 240.0 + 615.0 * in_camera.y() / in_camera.z();
+        const double r = 615.0 * 0.5 * diameter_m / in_camera.z();
+        a.detection.box = {u - r, v - r, u + r, v + r};
+        a.detection.score = 0.9F;
+      }
       if (occluded && occluded(p)) {
         // Partly behind a leaf: depth that fits no apple, a clipped box, a range far off.
         const Eigen::Vector3d camera = out.world_T_camera.translation();
-        a.position_world = camera + 1.3 * (p - camera);
+        a.position_world = camera + occluded_range_scale * (p - camera);
         a.method = perception::LocalizationMethod::kPinhole;
         a.pinhole_reason = perception::PinholeReason::kInconsistentDepth;
       }
@@ -171,8 +180,9 @@ class FakeFramePerception : public FramePerception {
   /// When set and true for a frame's joints, that frame shows no apple (an occluding leaf).
   std::function<bool(const core::JointVector6&)> hidden_at;
   /// When set and true for a listed apple, it is seen partly hidden: placed by the pinhole
-  /// model for depth that fits no apple, 30 % too deep.
+  /// model for depth that fits no apple, occluded_range_scale times its range.
   std::function<bool(const Eigen::Vector3d&)> occluded;
+  double occluded_range_scale = 1.3;  ///< how far off a partly hidden apple's pinhole range is
   int calls = 0;
 
  private:
