@@ -3,6 +3,7 @@
 #include <ode/ode.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -232,6 +233,7 @@ struct SimWorld::Impl {
   std::uint64_t apple_changes = 0;
   WoodNames wood_names;
   std::set<ContactPair> touching;  ///< this step
+  std::array<std::set<std::string>, 2> held_touching;  ///< this step: what each arm's held apple touches
   CollisionEpisodes episodes;
   GroundTruth truth;
 
@@ -699,6 +701,30 @@ struct SimWorld::Impl {
       dJointID c = dJointCreateContact(world, contacts, &contact[static_cast<std::size_t>(i)]);
       dJointAttach(c, b1, b2);
     }
+    // What a held apple is pressed against: the name a lost seal is reported with.
+    for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
+      if (a->kind != Kind::kApple || apples[static_cast<std::size_t>(a->apple)].held_by < 0) continue;
+      std::string other;
+      switch (b->kind) {
+        case Kind::kWood:
+          other = wood_names.name(static_cast<std::size_t>(b->wood));
+          break;
+        case Kind::kGround:
+          other = "ground";
+          break;
+        case Kind::kBin:
+          other = "bin";
+          break;
+        case Kind::kApple:
+          other = "apple " + std::to_string(b->apple + 1);
+          break;
+        default:
+          other = std::string(armRoleName(kArmRoles[static_cast<std::size_t>(b->arm)])) + " arm " +
+                  model.links()[static_cast<std::size_t>(b->link)].name;
+          break;
+      }
+      held_touching[static_cast<std::size_t>(apples[static_cast<std::size_t>(a->apple)].held_by)].insert(std::move(other));
+    }
     // Arm against anything but an apple is a collision in the ground truth: an apple brushed
     // aside, or the one on the cup, is part of harvesting.
     for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
@@ -741,6 +767,7 @@ struct SimWorld::Impl {
       }
     }
     touching.clear();
+    for (std::set<std::string>& names : held_touching) names.clear();
     dSpaceCollide(space, this, &nearCallback);
     dWorldStep(world, step_s);
     dJointGroupEmpty(contacts);
@@ -756,7 +783,7 @@ struct SimWorld::Impl {
         apple.stem_overload = force > scene.stem_break_force_n ? apple.stem_overload + 1 : 0;
         if (apple.stem_overload >= kOverloadSteps) {
           if (apple.held_by < 0) {
-            truth.apple_losses.push_back({time, static_cast<int>(i), "knocked off its stem", force, std::nullopt, false});
+            truth.apple_losses.push_back({time, static_cast<int>(i), "knocked off its stem", force, std::nullopt, false, ""});
           }
           dJointDestroy(apple.stem);
           apple.stem = nullptr;
@@ -784,8 +811,12 @@ struct SimWorld::Impl {
         if (arm.suction_overload >= kOverloadSteps) {
           if (arm.held_apple) {
             const AppleBody& held = apples[static_cast<std::size_t>(*arm.held_apple)];
+            std::string against;
+            for (const std::string& name : held_touching[static_cast<std::size_t>(a)]) {
+              against += (against.empty() ? "" : ", ") + name;
+            }
             truth.apple_losses.push_back({time, *arm.held_apple, "seal gave way", force,
-                                          kArmRoles[static_cast<std::size_t>(a)], held.stem != nullptr});
+                                          kArmRoles[static_cast<std::size_t>(a)], held.stem != nullptr, against});
           }
           releaseArm(a);
         }

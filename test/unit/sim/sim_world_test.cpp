@@ -120,6 +120,7 @@ TEST(SimWorld, ASealOverloadedPastTheSuctionLimitGivesWayAndIsRecorded) {
   ASSERT_TRUE(last.arm.has_value());
   EXPECT_EQ(*last.arm, ArmRole::kGrasp);
   EXPECT_GT(last.force_n, SimWorldConfig{}.suction_force_limit_n);
+  EXPECT_TRUE(last.pressed_against.empty()) << last.pressed_against;  // a pull, not a push against anything
 }
 
 TEST(SimWorld, GripperGraspsWhenAlignedAndPicksByPulling) {

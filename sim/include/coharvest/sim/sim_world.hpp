@@ -111,6 +111,10 @@ struct AppleLossEvent {
   double force_n = 0.0;            ///< the load that broke it, N
   std::optional<ArmRole> arm;      ///< the arm whose cup lost it ("seal gave way")
   bool stem_intact = false;        ///< "seal gave way": the apple still hung on its stem
+  /// "seal gave way": what the held apple touched in the step it was lost (wood by name,
+  /// "apple N", "ground", "bin", "<role> arm <link>"), comma-separated; empty: nothing (the load
+  /// was the stem's or the arm's own acceleration).
+  std::string pressed_against;
 };
 
 struct GroundTruth {
