@@ -1245,6 +1245,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
+  bool from_node = false;  // backed.front() is the node the approach began from
   // Where PLACE folded the arm before the turn (empty optional: it turned from `left`), and why
   // the first fold it tried was not made.
   std::optional<core::JointVector6> folded;
@@ -1277,6 +1278,25 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       }
       return false;
     };
+    // Out of the canopy the way the cup came in, before anything folds or turns: the held apple
+    // hangs a diameter beyond the cup, and folding where it was picked swept it through the
+    // fruit and wood beside it (orchard_row at 767b3e9: seals gave way 0.5-0.65 s into the fold,
+    // 150-390 N). The approach began at the node the arm comes back to.
+    if (approach_began_ > 0 && approach_began_ <= trail.size()) {
+      const core::JointVector6 node = trail[approach_began_ - 1];
+      from_node = (node - currentJoints()).cwiseAbs().maxCoeff() < 1e-3;
+      if (!from_node) {
+        const Motion out = moveToJoints(node, "out of the tree the way the cup came in", planning::PathSearch::kStraightOnly);
+        if (out.aborted) return aborted(out.reason);
+        if (out.ok) {
+          backed.push_back(node);
+          next = approach_began_ - 1;
+          from_node = true;
+        } else if (step_refused.empty()) {
+          step_refused = out.reason;
+        }
+      }
+    }
     if (config_.place_fold_q) {
       // Fold in within the arm's own vertical plane (the pan kept: the way the arm reached in),
       // then turn folded: the stretched arm turning swept the wrist through the trunk behind
@@ -1375,9 +1395,12 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     if (step.aborted) return aborted(step.reason);
     if (!step.ok) return failed(step.reason);
   }
-  const Motion back = moveToJoints(left, "back from the bin");
-  if (back.aborted) return aborted(back.reason);
-  if (!back.ok) return failed(back.reason);
+  // Back at the node the approach began from, or else where PLACE began.
+  if (!from_node) {
+    const Motion back = moveToJoints(left, "back from the bin");
+    if (back.aborted) return aborted(back.reason);
+    if (!back.ok) return failed(back.reason);
+  }
   if (lost) {
     SkillOutcome o = failed("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
                           "drop point); back at " + fmt(tcpNow().value_or(Eigen::Vector3d::Zero())));
@@ -1389,6 +1412,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   o.reached_location = tcpNow();
   o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
              (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)") +
+             (from_node ? ", at the node the approach began from" : "") +
              unfolded;
   return o;
 }

@@ -617,6 +617,32 @@ TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) 
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, PlaceLeavesTheTreeTheWayTheCupCameInAndEndsAtTheNodeTheApproachBegan) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  const core::JointVector6 node = rig.driver.joints()->position;
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded());
+  const core::JointVector6 picked = rig.driver.joints()->position;
+  ASSERT_GT((picked - node).cwiseAbs().maxCoeff(), 0.05);
+  const std::size_t before = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{2, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  // Straight back to the node first, then the fold.
+  ASSERT_GT(rig.driver.trajectories.size(), before + 1);
+  const planning::JointTrajectory& out = rig.driver.trajectories[before];
+  EXPECT_LT((out.segments.front().from - picked).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((out.segments.back().to - node).cwiseAbs().maxCoeff(), 1e-6);
+  // It ends at the node, not back in the tree where the apple was.
+  EXPECT_LT((rig.driver.joints()->position - node).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_NE(outcome.reason.find("at the node the approach began from"), std::string::npos) << outcome.reason;
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
 TEST(ArmSkillsTest, PlaceFoldsWithEveryJointTheShortWayRound) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
