@@ -41,6 +41,7 @@ motion:
 connect:
   max_candidates: 3
   start_search_m: 0.25
+  foliage_give_m: 0.15   # leaves in the depth image count 15 cm further back: the cup pushes through them
 
 heartbeat_hz: 4
 status_hz: 2

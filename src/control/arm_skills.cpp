@@ -1475,6 +1475,9 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     const double radius = positioning.config().node_radius_m;
     cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
     (void)fillTargetAppleHoles(filled, f.intrinsics, blue, radius);
+    if (config_.connect.foliage_give_m > 0.0 && f.bgr.size() == filled.size()) {
+      (void)pushBackFoliage(filled, f.bgr, config_.connect.foliage_give_m);
+    }
     planning::DepthImage depth;
     depth.width = filled.cols;
     depth.height = filled.rows;

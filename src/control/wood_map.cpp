@@ -239,4 +239,32 @@ cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule) {
   return mask;
 }
 
+bool FoliageColourRule::isFoliage(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
+  return g > 0 && g >= min_green_ratio * r && g >= min_green_ratio * b;
+}
+
+int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule) {
+  if (bgr.type() != CV_8UC3 || depth_mm.type() != CV_16UC1 || bgr.size() != depth_mm.size()) {
+    throw std::invalid_argument("pushBackFoliage: needs a CV_8UC3 colour image and a CV_16UC1 depth image of one size (" +
+                                std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) + " colour, " +
+                                std::to_string(depth_mm.cols) + "x" + std::to_string(depth_mm.rows) + " depth)");
+  }
+  if (!(give_m >= 0.0) || !std::isfinite(give_m)) {
+    throw std::invalid_argument("pushBackFoliage: give_m is " + std::to_string(give_m) + "; it must be >= 0 m");
+  }
+  const int give_mm = static_cast<int>(std::lround(1000.0 * give_m));
+  if (give_mm == 0) return 0;
+  int moved = 0;
+  for (int v = 0; v < bgr.rows; ++v) {
+    const auto* px = bgr.ptr<std::uint8_t>(v);
+    auto* depth = depth_mm.ptr<std::uint16_t>(v);
+    for (int u = 0; u < bgr.cols; ++u) {
+      if (depth[u] == 0 || !rule.isFoliage(px[3 * u], px[3 * u + 1], px[3 * u + 2])) continue;
+      depth[u] = static_cast<std::uint16_t>(std::min(65535, depth[u] + give_mm));
+      ++moved;
+    }
+  }
+  return moved;
+}
+
 }  // namespace coharvest::control

@@ -96,6 +96,11 @@ struct ConnectSettings {
   /// the first free point on the way from it towards the apple, at most this far (m); the
   /// proposal keeps the green node as its first waypoint, the cup moving forward off it.
   double start_search_m = 0.25;
+  /// Foliage in the depth image is moved this far back before planning (pushBackFoliage): the
+  /// cup pushes through leaves (as the wood map assumes). Most In-Image refusals on orchard_row
+  /// (11 apples abandoned for no path over seeds 11-15) were a surface a few cm in front of the
+  /// goal or under the gripper's square there.
+  double foliage_give_m = 0.15;
 };
 
 /// Scan viewpoints given as places to look at (deploy/config/<role>_arm.yaml `scan_views`): the

@@ -112,4 +112,19 @@ class WoodMap {
 /// The 8-bit mask (255 = wood colour) of a CV_8UC3 image under `rule`: for tools and tests.
 [[nodiscard]] cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule);
 
+/// Which sRGB pixels are foliage: green the largest channel by `min_green_ratio` over red and
+/// over blue. Leaves (linear albedo about 0.06/0.15/0.04 in the simulator, sRGB green ~1.5x red)
+/// pass; yellow-green fruit (sRGB green ~1.1-1.2x red), bark, grey and sky do not.
+struct FoliageColourRule {
+  double min_green_ratio = 1.25;
+  [[nodiscard]] bool isFoliage(std::uint8_t b, std::uint8_t g, std::uint8_t r) const;
+};
+
+/// Moves the depth of every foliage-coloured pixel `give_m` further from the camera (pixels
+/// without depth stay without): a vacuum cup pushes through leaves, as the wood map assumes,
+/// so a path planned on the depth image may pass that far into foliage but no further (wood
+/// or fruit behind a leaf is unseen). `bgr` (CV_8UC3) and `depth_mm` (CV_16UC1) must be the
+/// same size (depth aligned to colour). Returns the number of pixels moved.
+int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule = {});
+
 }  // namespace coharvest::control

@@ -78,6 +78,42 @@ TEST(WoodColourRule, TellsBarkFromLeavesFruitArmsAndSky) {
   EXPECT_EQ(mask.at<std::uint8_t>(240, 200), 0);
 }
 
+TEST(WoodColour, FoliageIsPushedBackAndNothingElse) {
+  const FoliageColourRule rule;
+  const auto foliage = [&](int r, int g, int b) {
+    return rule.isFoliage(static_cast<std::uint8_t>(b), static_cast<std::uint8_t>(g), static_cast<std::uint8_t>(r));
+  };
+  EXPECT_TRUE(foliage(60, 101, 44));    // leaf, upper side
+  EXPECT_TRUE(foliage(93, 121, 84));    // leaf, underside
+  EXPECT_TRUE(foliage(15, 25, 12));     // leaf in shadow
+  EXPECT_FALSE(foliage(150, 170, 60));  // yellow-green apple
+  EXPECT_FALSE(foliage(180, 40, 30));   // red apple
+  EXPECT_FALSE(foliage(89, 77, 66));    // bark
+  EXPECT_FALSE(foliage(180, 182, 186)); // the arms' grey
+  EXPECT_FALSE(foliage(0, 0, 0));
+
+  // A leaf, a leaf without depth, bark and a yellow-green apple, all 0.6 m away but the second.
+  cv::Mat bgr(1, 4, CV_8UC3);
+  bgr.at<cv::Vec3b>(0, 0) = {44, 101, 60};
+  bgr.at<cv::Vec3b>(0, 1) = {44, 101, 60};
+  bgr.at<cv::Vec3b>(0, 2) = {66, 77, 89};
+  bgr.at<cv::Vec3b>(0, 3) = {60, 170, 150};
+  cv::Mat depth(1, 4, CV_16UC1, cv::Scalar(600));
+  depth.at<std::uint16_t>(0, 1) = 0;
+  EXPECT_EQ(pushBackFoliage(depth, bgr, 0.15), 1);
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 0), 750);
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 1), 0);  // unknown stays unknown
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 2), 600);
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 3), 600);
+  cv::Mat small(1, 2, CV_16UC1, cv::Scalar(600));
+  try {
+    (void)pushBackFoliage(small, bgr, 0.15);
+    ADD_FAILURE() << "a depth image of another size was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("4x1 colour, 2x1 depth"), std::string::npos) << e.what();
+  }
+}
+
 TEST(WoodMap, InsertsOnlyTheBarsVoxels) {
   WoodMap map;
   const SyntheticFrame f;
