@@ -250,6 +250,16 @@ bool isArmStateFailure(std::string_view reason) {
                        has(": validation failed"));
 }
 
+std::optional<int> blockedWaypointOf(std::string_view reason) {
+  constexpr std::string_view kPrefix = "waypoint ";
+  if (!reason.starts_with(kPrefix) || reason.find(": blocked: ") == std::string_view::npos) return std::nullopt;
+  int k = 0;
+  std::size_t i = kPrefix.size();
+  for (; i < reason.size() && reason[i] >= '0' && reason[i] <= '9' && k < 100000; ++i) k = 10 * k + (reason[i] - '0');
+  if (i == kPrefix.size() || i >= reason.size() || reason[i] != '/' || k < 1) return std::nullopt;
+  return k;
+}
+
 void CoordinatorConfig::validate() const {
   auto positive = [](int value, const char* field) {
     if (value < 1) {
@@ -669,6 +679,13 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
       if (target_ == kNoNode) {
         return;
       }
+      // Waypoint K is path node K (node 0 is where the arm stood): the leg from node K - 1.
+      if (report != nullptr && report->blocked_waypoint &&
+          static_cast<std::size_t>(*report->blocked_waypoint) < target_path_.size()) {
+        const NodeId a = target_path_[static_cast<std::size_t>(*report->blocked_waypoint) - 1];
+        const NodeId b = target_path_[static_cast<std::size_t>(*report->blocked_waypoint)];
+        blocked_legs_.insert({std::min(a, b), std::max(a, b)});
+      }
       if (++pick_failures_[target_] >= config_.max_pick_attempts) {
         journal_.appleAbandoned(target_,
                                 "gave up after " + std::to_string(pick_failures_[target_]) + " failed attempts" +
@@ -766,6 +783,11 @@ std::optional<planning::GraphPath> HarvestCoordinator::chooseTarget() const {
     }
     // Nearest by path cost first: the seed paper's aim is the least average time per apple.
     planning::GraphPath path = graph.shortestPath(node.id);
+    bool blocked = false;
+    for (std::size_t i = 1; i < path.nodes.size() && !blocked; ++i) {
+      blocked = blocked_legs_.count({std::min(path.nodes[i - 1], path.nodes[i]), std::max(path.nodes[i - 1], path.nodes[i])}) > 0;
+    }
+    if (blocked) continue;
     if (path.status == planning::PathStatus::kFound && (!best || path.length_m < best->length_m)) {
       best = std::move(path);
     }

@@ -4,8 +4,10 @@
 #include <cstdint>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -113,6 +115,9 @@ struct CommandReport {
   bool arm_state_failure = false;
   /// The Grasp arm's cup holds an apple as the command ends (ArmStatus.holding_apple).
   bool holding_apple = false;
+  /// kMoveAlong: the waypoint (1-based) whose move ran into something no map had; the wrapper
+  /// sets it from the reason (blockedWaypointOf).
+  std::optional<int> blocked_waypoint;
 };
 
 /// The rule for CommandReport::arm_state_failure, applied to the arm's error_text: a failure
@@ -127,6 +132,10 @@ struct CommandReport {
 /// arm back, and a retry meets them again. Matching is on these phrases anywhere in the text, case-sensitive, since
 /// the arm composes them from fixed strings (src/control/arm_skills.cpp, MoveStatus names).
 [[nodiscard]] bool isArmStateFailure(std::string_view reason);
+
+/// K of an arm's "waypoint K/N (x, y, z): blocked: ..." (a move of MOVE_ALONG_WAYPOINTS that
+/// stopped short against something its plan did not know of), else nullopt.
+[[nodiscard]] std::optional<int> blockedWaypointOf(std::string_view reason);
 
 struct CoordinatorConfig {
   int max_scan_attempts = 2;     ///< per scan, before going on with what is known
@@ -273,6 +282,10 @@ class HarvestCoordinator {
   std::map<planning::NodeId, int> pick_failures_;
   std::map<planning::NodeId, int> connect_failures_;
   std::map<planning::NodeId, bool> unconnectable_;
+  /// Graph legs (node pairs, lower id first) a MOVE_ALONG was blocked on: the arm met wood no
+  /// camera had mapped there, and would meet it again (orchard_row seed 14: two short legs blocked
+  /// 15 times in 90 s, 38 collisions in the run, no pick). Targets whose path takes one are not chosen.
+  std::set<std::pair<planning::NodeId, planning::NodeId>> blocked_legs_;
   /// Apple nodes added to the graph so far (new red or blue nodes), to tell whether a rescan
   /// found anything.
   int apples_found_ = 0;

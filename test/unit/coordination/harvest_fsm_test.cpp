@@ -46,6 +46,7 @@ CommandReport failed(const std::string& reason, bool target_absent = false) {
 CommandReport failedAsTheArmSays(const std::string& reason) {
   CommandReport report = failed(reason);
   report.arm_state_failure = isArmStateFailure(reason);
+  report.blocked_waypoint = blockedWaypointOf(reason);
   return report;
 }
 
@@ -192,6 +193,50 @@ TEST_F(HarvestFsmTest, SeedPaperTwoAppleCase) {
   answer(ArmRole::kGrasp, ok());  // nothing new: no further round
   EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished);
   EXPECT_TRUE(coordinator_->finished());
+}
+
+TEST(BlockedWaypointOf, ReadsTheWaypointOfABlockedMoveOnly) {
+  EXPECT_EQ(blockedWaypointOf("waypoint 2/3 (-0.100, 0.500, 0.500): blocked: the arm stopped 0.4 rad short of the goal"),
+            std::optional<int>(2));
+  EXPECT_EQ(blockedWaypointOf("waypoint 1/1 (0.1, 0.2, 0.3): no path found"), std::nullopt);
+  EXPECT_EQ(blockedWaypointOf("pre-grasp (0.1, 0.2, 0.3): blocked: the arm stopped"), std::nullopt);
+  EXPECT_EQ(blockedWaypointOf("waypoint /3: blocked: "), std::nullopt);
+  EXPECT_EQ(blockedWaypointOf("waypoint 0/3 (0, 0, 0): blocked: "), std::nullopt);
+}
+
+TEST_F(HarvestFsmTest, ALegAMoveWasBlockedOnIsNotTravelledAgain) {
+  // To B after picking A: back through A's viewpoint, then the two planner waypoints; the
+  // traversal fails with `reason`. Returns how many MOVE_ALONGs went for B.
+  const auto travelToBFailing = [&](const std::string& reason) {
+    coordinator_.reset();
+    journal_.reset();
+    std::filesystem::remove(path_);
+    arms_ = FakeArms{};
+    open();
+    startAndScan();
+    answer(ArmRole::kSearch, ok());
+    answer(ArmRole::kGrasp, ok());
+    answer(ArmRole::kGrasp, ok());
+    arms_.receive(coordinator_->onPathProposal(0, 2, {{-0.10, 0.50, 0.50}, {-0.18, 0.52, 0.50}}, now_));
+    answer(ArmRole::kSearch, ok());
+    pickCurrentTarget();
+    EXPECT_EQ(coordinator_->currentTarget(), 2U);
+    EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).waypoints.size(), 3U);
+    answer(ArmRole::kGrasp, failedAsTheArmSays(reason));
+    return std::count_if(arms_.grasp.begin(), arms_.grasp.end(), [](const CommandRequest& c) {
+      return c.kind == CommandKind::kMoveAlong && c.target == 2U;
+    });
+  };
+  // The second leg, towards the first planner waypoint, meets a branch no camera saw: B is
+  // reached through that leg only, and a retry would meet the branch again.
+  EXPECT_EQ(travelToBFailing("waypoint 2/3 (-0.100, 0.500, 0.500): blocked: the arm stopped 0.4 rad short of the goal "
+                             "after 6.2 s (it met something the plan did not know of)"),
+            1);
+  EXPECT_NE(coordinator_->currentTarget(), 2U);
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U);
+  // A leg that could not be planned is tried again, as before.
+  EXPECT_EQ(travelToBFailing("waypoint 2/3 (-0.100, 0.500, 0.500): no path found"), 2);
+  EXPECT_EQ(coordinator_->currentTarget(), 2U);
 }
 
 TEST_F(HarvestFsmTest, TheGraspArmRescansWhileRescansFindNewApples) {
