@@ -1197,14 +1197,24 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   // Straight back along the approach first; near the edge of the reach (an apple reached by an
   // In-Image path) that may have no IK, so shorter pulls and the pull towards the shoulder
   // follow: the stem breaks within a few centimetres of travel.
+  // The apple on the cup is as wide as the gripper and sweeps the tube behind it; the wood
+  // within target_clearance_m of it, which the approach may brush, is what it meets: every seal
+  // lost on orchard_row (seeds 11-12 at 91d34cd) was the held apple pressed against a branch, 4 of
+  // 7 while pulling back. Of the straight pull and pulls tilted 30 degrees off it (the tool kept
+  // as it is), the first whose path keeps the apple clear of the mapped wood goes first.
+  const std::vector<Eigen::Vector3d> pulls = pullDirections(-axis, centre, radius, config_.grasp.pull_back_m);
   const Eigen::Vector3d towards_shoulder = (shoulder - contact.translation()).normalized();
   Motion pull;
   for (const double distance : {config_.grasp.pull_back_m, 0.66 * config_.grasp.pull_back_m, 0.4 * config_.grasp.pull_back_m}) {
-    for (const Eigen::Vector3d& direction : {Eigen::Vector3d(-axis), towards_shoulder}) {
-      const Eigen::Isometry3d back = lookAtPose(contact.translation() + direction * distance, centre, reference);
+    for (const Eigen::Vector3d& direction : pulls) {
+      Eigen::Isometry3d back = contact;
+      back.translation() += direction * distance;
       pull = moveToPose(back, "pull back " + fmt(back.translation()));
       if (pull.ok || pull.aborted || pull.planned) break;
     }
+    if (pull.ok || pull.aborted || pull.planned) break;
+    const Eigen::Isometry3d back = lookAtPose(contact.translation() + towards_shoulder * distance, centre, reference);
+    pull = moveToPose(back, "pull back " + fmt(back.translation()));
     if (pull.ok || pull.aborted || pull.planned) break;
   }
   if (pull.aborted) return aborted(pull.reason);
@@ -1221,6 +1231,47 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   o.reached_location = tcpNow();
   o.reason = "holding the apple at " + fmt(centre) + crept + relooked;
   return o;
+}
+
+std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
+                                                       double radius, double length) const {
+  // The straight pull, then 30 degrees down, sideways both ways and up from it.
+  const Eigen::Vector3d s = straight.normalized();
+  Eigen::Vector3d side = s.cross(Eigen::Vector3d::UnitZ());
+  if (side.norm() < 1e-6) side = s.cross(Eigen::Vector3d::UnitX());
+  side.normalize();
+  const Eigen::Vector3d up = side.cross(s).normalized();
+  const double c = std::cos(30.0 * kPi / 180.0);
+  const double n = std::sin(30.0 * kPi / 180.0);
+  std::vector<Eigen::Vector3d> directions{s, c * s - n * up, c * s + n * side, c * s - n * side, c * s + n * up};
+  if (!wood_map_ || wood_map_->map().size() == 0) return directions;
+  // The apple's clearance along each: the nearest mapped wood that the segment its centre
+  // follows comes closer to than the apple is now, less its radius and half a voxel. Wood the
+  // pull moves away from (the branch the apple hung on, beside or above it) does not count.
+  const std::vector<Eigen::Vector3d> voxels = wood_map_->map().voxelCentres();
+  const double half_voxel = 0.5 * wood_map_->config().voxel_size_m;
+  std::vector<std::pair<double, std::size_t>> clearance;
+  for (std::size_t i = 0; i < directions.size(); ++i) {
+    const Eigen::Vector3d end = centre + directions[i] * length;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector3d& v : voxels) {
+      const double t = std::clamp((v - centre).dot(end - centre) / std::max(1e-12, (end - centre).squaredNorm()), 0.0, 1.0);
+      const double d = (v - (centre + t * (end - centre))).norm();
+      if (d < (v - centre).norm() - 1e-3) nearest = std::min(nearest, d);
+    }
+    clearance.emplace_back(nearest - radius - half_voxel, i);
+  }
+  // Clear pulls in their order (straight first); then the rest, most clearance first.
+  constexpr double kClearM = 0.01;
+  std::stable_sort(clearance.begin(), clearance.end(), [&](const auto& a, const auto& b) {
+    const bool a_clear = a.first >= kClearM;
+    const bool b_clear = b.first >= kClearM;
+    if (a_clear != b_clear) return a_clear;
+    return a_clear ? false : a.first > b.first;
+  });
+  std::vector<Eigen::Vector3d> ordered;
+  for (const auto& [gap, i] : clearance) ordered.push_back(directions[i]);
+  return ordered;
 }
 
 SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {

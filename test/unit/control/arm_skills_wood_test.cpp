@@ -77,6 +77,30 @@ ArmTask intoTheWall(const ArmSkills& skills, const core::JointVector6& q) {
   return ArmTask{2, SkillKind::kMoveAlong, {tcp.translation() + 0.3 * tcp.linear().col(2)}, std::nullopt, 0.0};
 }
 
+TEST(ArmSkillsWoodTest, AnApplePulledOffItsStemIsPulledAwayFromTheWoodBesideIt) {
+  // Bark 0.3 m before the camera on the right half of its image; the apple 4 cm in front of it,
+  // and the straight pull would drag it along the bark.
+  WoodRig rig(graspConfig(true), 300, 320);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_NE(rig.skills.woodMap(), nullptr);
+  ASSERT_GT(rig.skills.woodMap()->map().size(), 0U);
+  const Eigen::Isometry3d camera = rig.skills.poses().worldTCamera(rig.driver.joints()->position);
+  const Eigen::Vector3d along = camera.linear().col(0);  // parallel to the bark, into its half
+  const Eigen::Vector3d towards = camera.linear().col(2);  // into the bark
+  const Eigen::Vector3d centre = camera.translation() + 0.26 * towards + 0.05 * along;
+  const std::vector<Eigen::Vector3d> pulls = rig.skills.pullDirections(along, centre, 0.04, 0.15);
+  ASSERT_EQ(pulls.size(), 5U);
+  EXPECT_LT(pulls.front().dot(towards), -0.4) << "first pull " << pulls.front().transpose() << " is not away from the bark";
+  EXPECT_GT((pulls.front() - along).norm(), 0.1) << "the straight pull along the bark stayed first";
+  for (const Eigen::Vector3d& p : pulls) {
+    EXPECT_NEAR(p.norm(), 1.0, 1e-9);
+    EXPECT_NEAR(std::acos(std::clamp(p.dot(along), -1.0, 1.0)), p.isApprox(along) ? 0.0 : 30.0 * kDeg, 1e-6);
+  }
+  // Nothing mapped: the straight pull comes first.
+  WoodRig plain(false);
+  EXPECT_TRUE(plain.skills.pullDirections(along, centre, 0.04, 0.15).front().isApprox(along));
+}
+
 TEST(ArmSkillsWoodTest, WoodSeenAtAViewpointBlocksTheMoveThroughIt) {
   WoodRig rig(true);
   const SkillOutcome scan = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});
