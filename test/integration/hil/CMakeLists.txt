@@ -32,7 +32,7 @@ set(_hil_scenarios
 # run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
 # orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 and 1 of
 # 2 in session 6 (the failures: apple A's seal gave way at ~280 N while pulling back, after the cup
-# had crept onto a pinhole-placed apple). The orchard picks well under 90 % of its ~20 reachable
+# had crept onto a pinhole-placed apple), 2 of 3 at c7e6a69 (session 8: one of two apples in the bin). The orchard picks well under 90 % of its ~20 reachable
 # apples (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
