@@ -657,6 +657,24 @@ struct SimWorld::Impl {
   }
 
   // ---------------------------------------------------------------- contacts
+  /// How the ground truth names a body: wood by its branch, "ground", "bin", "apple N", or
+  /// "<role> arm <link>".
+  [[nodiscard]] std::string nameOf(const GeomTag& tag) const {
+    switch (tag.kind) {
+      case GeomTag::Kind::kWood:
+        return wood_names.name(static_cast<std::size_t>(tag.wood));
+      case GeomTag::Kind::kGround:
+        return "ground";
+      case GeomTag::Kind::kBin:
+        return "bin";
+      case GeomTag::Kind::kApple:
+        return "apple " + std::to_string(tag.apple + 1);
+      default:
+        return std::string(armRoleName(kArmRoles[static_cast<std::size_t>(tag.arm)])) + " arm " +
+               model.links()[static_cast<std::size_t>(tag.link)].name;
+    }
+  }
+
   static void nearCallback(void* data, dGeomID o1, dGeomID o2) {
     static_cast<Impl*>(data)->collide(o1, o2);
   }
@@ -704,48 +722,13 @@ struct SimWorld::Impl {
     // What a held apple is pressed against: the name a lost seal is reported with.
     for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
       if (a->kind != Kind::kApple || apples[static_cast<std::size_t>(a->apple)].held_by < 0) continue;
-      std::string other;
-      switch (b->kind) {
-        case Kind::kWood:
-          other = wood_names.name(static_cast<std::size_t>(b->wood));
-          break;
-        case Kind::kGround:
-          other = "ground";
-          break;
-        case Kind::kBin:
-          other = "bin";
-          break;
-        case Kind::kApple:
-          other = "apple " + std::to_string(b->apple + 1);
-          break;
-        default:
-          other = std::string(armRoleName(kArmRoles[static_cast<std::size_t>(b->arm)])) + " arm " +
-                  model.links()[static_cast<std::size_t>(b->link)].name;
-          break;
-      }
-      held_touching[static_cast<std::size_t>(apples[static_cast<std::size_t>(a->apple)].held_by)].insert(std::move(other));
+      held_touching[static_cast<std::size_t>(apples[static_cast<std::size_t>(a->apple)].held_by)].insert(nameOf(*b));
     }
     // Arm against anything but an apple is a collision in the ground truth: an apple brushed
     // aside, or the one on the cup, is part of harvesting.
     for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
       if ((a->kind == Kind::kArmBody || a->kind == Kind::kArmStatic) && b->kind != Kind::kApple) {
-        std::string other;
-        switch (b->kind) {
-          case Kind::kWood:
-            other = wood_names.name(static_cast<std::size_t>(b->wood));
-            break;
-          case Kind::kGround:
-            other = "ground";
-            break;
-          case Kind::kBin:
-            other = "bin";
-            break;
-          default:
-            other = std::string(armRoleName(kArmRoles[static_cast<std::size_t>(b->arm)])) + " arm " +
-                    model.links()[static_cast<std::size_t>(b->link)].name;
-            break;
-        }
-        touching.insert(ContactPair{a->arm, a->link, std::move(other)});
+        touching.insert(ContactPair{a->arm, a->link, nameOf(*b)});
       }
     }
   }
