@@ -1058,7 +1058,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   }
   // Leaves across the fruit leave depth that fits no apple: the detector boxes it, the pinhole
   // range of the part it sees is a guess. The graph's place for it, fused over earlier looks, is
-  // better (orchard_row seed 12: 8 apples marked empty this way while they hung 1-2 cm from the
+  // better (orchard_row seed 12: 7 approaches marked hanging apples empty this way, 0-2 cm from the
   // node, the box right there). The cup pushes through leaves.
   const LocatedApple* hidden = seen == nullptr ? hiddenAt(*frame, *task.target) : nullptr;
   if (seen == nullptr && hidden == nullptr) {
