@@ -10,6 +10,7 @@ coharvest_add_library(sim_scene
     src/lighting.cpp
     src/scene.cpp
     src/tree_generator.cpp
+    src/wood_compliance.cpp
   PUBLIC_DEPS coharvest::core Eigen3::Eigen
   PRIVATE_DEPS yaml-cpp)
 target_include_directories(coharvest_sim_scene PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

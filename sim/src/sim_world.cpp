@@ -1,4 +1,5 @@
 #include "coharvest/sim/sim_world.hpp"
+#include "coharvest/sim/wood_compliance.hpp"
 
 #include <ode/ode.h>
 
@@ -79,29 +80,14 @@ struct GeomTag {
   int wood = -1;  ///< Tree::wood index
 };
 
-/// Which piece of wood is which, for the ground truth's words: the generator grows the trunk and
-/// every branch as a chain of capsules, each starting where the one before it ends, the trunk
-/// first. Chains are numbered "branch 1", "branch 2"... in the order they were grown (the twigs
-/// of explicit apples included).
+/// Which piece of wood is which, for the ground truth's words: "trunk", or "branch N" by the
+/// chain it belongs to (woodChains; the twigs of explicit apples included).
 struct WoodNames {
   std::vector<int> branch;  ///< per wood index: 0 for the trunk, else the branch number
   [[nodiscard]] std::string name(std::size_t wood) const {
     return branch[wood] == 0 ? std::string("trunk") : "branch " + std::to_string(branch[wood]);
   }
 };
-
-WoodNames nameWood(const Tree& tree, bool generated) {
-  WoodNames names;
-  names.branch.resize(tree.wood.size());
-  int chain = generated ? -1 : 0;  // a generated tree's first chain is its trunk (number 0)
-  for (std::size_t i = 0; i < tree.wood.size(); ++i) {
-    if (i == 0 || tree.wood[i].a != tree.wood[i - 1].b) {
-      ++chain;
-    }
-    names.branch[i] = chain;
-  }
-  return names;
-}
 
 /// A solid cylinder: the cup's swept approach corridor.
 struct Corridor {
@@ -232,6 +218,7 @@ struct SimWorld::Impl {
   std::uint64_t frame_counter = 0;
   std::uint64_t apple_changes = 0;
   WoodNames wood_names;
+  std::optional<WoodCompliance> compliance;  ///< refers to `tree`
   std::set<ContactPair> touching;  ///< this step
   std::array<std::set<std::string>, 2> held_touching;  ///< this step: what each arm's held apple touches
   CollisionEpisodes episodes;
@@ -268,7 +255,8 @@ struct SimWorld::Impl {
       throw std::invalid_argument("SimWorldConfig.pre_grasp_distance_m and approach_corridor_length_m must be >= 0 m");
     }
     tree = buildTree(scene);
-    wood_names = nameWood(tree, scene.generate_tree);
+    wood_names = WoodNames{woodChains(tree, scene.generate_tree)};
+    compliance.emplace(tree, scene.generate_tree, config.wood_elastic_modulus_pa);
     static_scene = makeStaticScene(scene, tree);
     for (std::size_t i = 0; i < tree.wood.size(); ++i) {
       addWood(tree.wood[i], static_cast<int>(i));
@@ -709,13 +697,28 @@ struct SimWorld::Impl {
     if (n == 0) {
       return;
     }
-    const bool branch = (arm1 && t2->kind == Kind::kWood) || (arm2 && t1->kind == Kind::kWood);
+    // An arm, or the apple it holds, pushing on wood bends the branch: the contact is a spring of
+    // the branch's own stiffness there (WoodCompliance), shared by the pair's contact points, and
+    // never harder than branch_contact_cfm. ODE: ERP = h k / (h k + c), CFM = 1 / (h k + c), so
+    // at a fixed ERP the CFM of a spring k is ERP / (h k).
+    auto held = [&](const GeomTag* t) {
+      return t->kind == Kind::kApple && apples[static_cast<std::size_t>(t->apple)].held_by >= 0;
+    };
+    const bool pusher1 = arm1 || held(t1);
+    const bool pusher2 = arm2 || held(t2);
+    const GeomTag* wood = pusher1 && t2->kind == Kind::kWood ? t2 : (pusher2 && t1->kind == Kind::kWood ? t1 : nullptr);
+    constexpr double kContactErp = 0.2;
     for (int i = 0; i < n; ++i) {
       dSurfaceParameters& s = contact[static_cast<std::size_t>(i)].surface;
       s.mode = dContactApprox1 | dContactSoftCFM | dContactSoftERP;
       s.mu = 0.8;
-      s.soft_erp = 0.2;
-      s.soft_cfm = branch ? config.branch_contact_cfm : 1e-6;
+      s.soft_erp = kContactErp;
+      s.soft_cfm = 1e-6;
+      if (wood != nullptr) {
+        const dReal* at = contact[static_cast<std::size_t>(i)].geom.pos;
+        const double give = compliance->complianceAt(static_cast<std::size_t>(wood->wood), Eigen::Vector3d(at[0], at[1], at[2]));
+        s.soft_cfm = std::max(config.branch_contact_cfm, kContactErp * n * give / step_s);
+      }
       dJointID c = dJointCreateContact(world, contacts, &contact[static_cast<std::size_t>(i)]);
       dJointAttach(c, b1, b2);
     }

@@ -1,6 +1,7 @@
 coharvest_add_test(sim_lighting_test SOURCES lighting_test.cpp DEPS coharvest::sim_scene)
 coharvest_add_test(sim_scene_test SOURCES scene_test.cpp DEPS coharvest::sim_scene coharvest::core)
 coharvest_add_test(sim_tree_generator_test SOURCES tree_generator_test.cpp DEPS coharvest::sim_scene coharvest::core)
+coharvest_add_test(sim_wood_compliance_test SOURCES wood_compliance_test.cpp DEPS coharvest::sim_scene)
 coharvest_add_test(sim_rgbd_renderer_test SOURCES rgbd_renderer_test.cpp DEPS coharvest::sim_render)
 coharvest_add_test(sim_sim_world_test SOURCES sim_world_test.cpp DEPS coharvest::sim_world)
 coharvest_add_test(sim_render_geometry_test SOURCES render_geometry_test.cpp DEPS coharvest::sim_render)

@@ -386,6 +386,43 @@ TEST(SimWorld, ArmAgainstWoodIsACollision) {
   EXPECT_EQ(later.collision_count[0], static_cast<int>(later.collisions.size()));
 }
 
+/// Sweeps the Grasp arm's shoulder 0.3 rad round, the forearm (which lies radially, so that it
+/// moves square to its length) into a vertical twig (an explicit apple's, 0.12 m, held at the
+/// stem end) set across its path half-way; returns the shoulder's error after.
+double sweepIntoATwig(double wood_elastic_modulus_pa) {
+  const SceneDescription probe = sceneWith({});
+  const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(probe.grasp_arm.initial_q.data(), 6);
+  const Eigen::Isometry3d& world_T_base = probe.grasp_arm.world_T_base;
+  const Eigen::Vector3d forearm_middle =
+      world_T_base * (0.5 * (ur5().pose(q, "forearm_link", "base").translation() +
+                             ur5().pose(q, "wrist_1_link", "base").translation()));
+  const Eigen::Vector3d shoulder_axis = world_T_base.linear().col(2);
+  const Eigen::Vector3d there =
+      world_T_base.translation() +
+      Eigen::AngleAxisd(0.15, shoulder_axis) * (forearm_middle - world_T_base.translation());
+  // The twig's held (lower) end 6 cm below the forearm's axis; the apple hangs a stem below that.
+  const Eigen::Vector3d twig_foot = there - Eigen::Vector3d(0, 0, 0.06);
+  const Eigen::Vector3d apple = twig_foot - Eigen::Vector3d(0, 0, 0.04 + 0.025);
+  SimWorldConfig config;
+  config.wood_elastic_modulus_pa = wood_elastic_modulus_pa;
+  SimWorld world(sceneWith({apple}), ur5(), config, camera160());
+  core::JointVector6 target = world.jointState(ArmRole::kGrasp).position;
+  target[0] += 0.3;
+  world.setJointTargets(ArmRole::kGrasp, target);
+  world.step(2.0);
+  const GroundTruth truth = world.groundTruth();
+  EXPECT_GE(truth.collision_count[0], 1) << "the sweep never touched the twig";
+  return std::abs(world.jointState(ArmRole::kGrasp).position[0] - target[0]);
+}
+
+TEST(SimWorld, ATwigPushedByTheArmGivesWayAsItsWoodBendsWoodThatDoesNotBendStopsTheArm) {
+  // The shipped modulus (green wood) and a far softer one let the forearm push the 10 mm twig
+  // aside; 1e14 Pa makes every contact as hard as branch_contact_cfm allows, as all wood was.
+  EXPECT_LT(sweepIntoATwig(SimWorldConfig{}.wood_elastic_modulus_pa), 0.02);
+  EXPECT_LT(sweepIntoATwig(1e8), 0.02);
+  EXPECT_GT(sweepIntoATwig(1e14), 0.05);
+}
+
 TEST(SimWorld, FramesCarryTheJointStateAtCapture) {
   const SceneDescription probe = sceneWith({});
   const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(probe.grasp_arm.initial_q.data(), 6);

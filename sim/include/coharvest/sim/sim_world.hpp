@@ -32,8 +32,12 @@ struct SimWorldConfig {
   double suction_force_limit_n = 50.0;
   /// Apple flesh density, kg/m^3 (apples float: 0.78-0.86 g/cm^3).
   double apple_density_kg_m3 = 820.0;
-  /// Contacts between arm links and wood are softened like flexible branches (ODE CFM).
+  /// Contacts of an arm (or its held apple) with wood: never harder than this (ODE CFM; the
+  /// trunk and the thick base of a scaffold branch) ...
   double branch_contact_cfm = 1e-4;
+  /// ... and as soft as the branch is there, a cantilever of green wood of this modulus
+  /// (WoodCompliance; green temperate hardwoods: about 6-12 GPa, USDA Wood Handbook ch. 5).
+  double wood_elastic_modulus_pa = 8e9;
   /// Reachability: the cup must also reach the pre-grasp pose this far back along the approach ...
   double pre_grasp_distance_m = 0.10;
   /// ... and the corridor it comes in along (a cylinder of the cup's radius, from the apple's
