@@ -327,7 +327,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (const YAML::Node g = r.map(root, "grasp", "grasp")) {
     r.checkKeys(g, "grasp.", {"target_gate_m", "standoff_m", "contact_offset_m", "pull_back_m", "retreat_m",
                               "servo_iterations", "servo_converged_m", "grip_timeout_s", "seal_search_m",
-                              "min_apple_diameter_m"});
+                              "feel_speed_m_s", "min_apple_diameter_m"});
     GraspSettings& s = c.grasp;
     s.target_gate_m = r.number(g, "target_gate_m", "grasp.target_gate_m", s.target_gate_m, 0.0, 0.5, true);
     s.standoff_m = r.number(g, "standoff_m", "grasp.standoff_m", s.standoff_m, 0.03, 0.5);
@@ -339,6 +339,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         r.number(g, "servo_converged_m", "grasp.servo_converged_m", s.servo_converged_m, 0.0, 0.1, true);
     s.grip_timeout_s = r.number(g, "grip_timeout_s", "grasp.grip_timeout_s", s.grip_timeout_s, 0.0, 30.0, true);
     s.seal_search_m = r.number(g, "seal_search_m", "grasp.seal_search_m", s.seal_search_m, 0.0, 0.05);
+    s.feel_speed_m_s = r.number(g, "feel_speed_m_s", "grasp.feel_speed_m_s", s.feel_speed_m_s, 0.005, 0.25);
     s.min_apple_diameter_m =
         r.number(g, "min_apple_diameter_m", "grasp.min_apple_diameter_m", s.min_apple_diameter_m, 0.0, 0.1);
   }

@@ -484,7 +484,7 @@ SkillOutcome ArmSkills::aborted(std::string reason) {
 constexpr double kBlockedErrorRad = 0.1;
 
 ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
-                                     const std::string& what) {
+                                     const std::string& what, const std::function<bool()>& stop_when) {
   Motion m;
   if (!move.planned()) {
     m.reason = what + ": " + std::string(planning::toString(move.status)) + (move.reason.empty() ? "" : " (" + move.reason + ")");
@@ -505,6 +505,17 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       return m;
     }
     const std::optional<JointReading> j = driver_.joints();
+    if (j && stop_when && stop_when()) {
+      driver_.holdPosition(j->position);
+      m.ok = true;
+      extendTrail(j->position);
+      std::ostringstream t;
+      t.precision(2);
+      t << std::fixed << (timings_.empty() ? "" : "; ") << what.substr(0, what.find(" (")) << " stopped at "
+        << driver_.now() - start << " of " << duration << " s";
+      timings_ += t.str();
+      return m;
+    }
     if (j && driver_.now() >= start + duration) {
       const bool arrived = (j->position - goal).cwiseAbs().maxCoeff() <= config_.motion.arrival_tolerance_rad;
       const bool still = !j->velocity_known || j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
@@ -643,13 +654,8 @@ ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const 
   return m;
 }
 
-ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
-                                        planning::PathSearch search) {
-  updateOtherArm();
-  updateWoodObstacles();
-  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
-  const core::JointVector6 start = currentJoints();
-  const auto planning_began = std::chrono::steady_clock::now();
+planning::MoveResult ArmSkills::planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
+                                           planning::PathSearch search) {
   planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp, 1, search);
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
                           move.status == planning::MoveStatus::kGoalInvalid ||
@@ -665,8 +671,44 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
       }
     }
   }
+  return move;
+}
+
+ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
+                                        planning::PathSearch search) {
+  updateOtherArm();
+  updateWoodObstacles();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
+  const core::JointVector6 start = currentJoints();
+  const auto planning_began = std::chrono::steady_clock::now();
+  const planning::MoveResult move = planToPose(start, world_T_tcp, search);
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
+  plan_s_ = -1.0;
+  return m;
+}
+
+ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,
+                                         const std::function<bool()>& stop_when, const std::string& what) {
+  updateOtherArm();
+  updateWoodObstacles();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
+  const core::JointVector6 start = currentJoints();
+  const auto planning_began = std::chrono::steady_clock::now();
+  planning::MoveResult move = planToPose(start, world_T_tcp, planning::PathSearch::kStraightOnly);
+  if (move.planned() && !move.trajectory.segments.empty()) {
+    // Slowed as a whole (every segment's times stretched alike), so the checked straight path
+    // and the trapezoid's shape stay as planned.
+    const double travel = (poses_.worldTTcp(move.path.back()).translation() - poses_.worldTTcp(start).translation()).norm();
+    const double stretch = std::max(1.0, travel / tcp_speed_m_s / move.trajectory.duration());
+    for (planning::TrajectorySegment& segment : move.trajectory.segments) {
+      segment.start_time_s *= stretch;
+      segment.duration_s *= stretch;
+      segment.accel_time_s *= stretch;
+    }
+  }
+  plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
+  Motion m = move.planned() ? execute(move, move.path.back(), what, stop_when) : execute(move, start, what);
   plan_s_ = -1.0;
   return m;
 }
@@ -724,7 +766,15 @@ std::optional<double> ArmSkills::waitForRest(double timeout_s) {
   return std::nullopt;
 }
 
+void ArmSkills::noteWait(const std::string& what, double since) {
+  std::ostringstream t;
+  t.precision(2);
+  t << std::fixed << (timings_.empty() ? "" : "; ") << what << " " << driver_.now() - since << " s";
+  timings_ += t.str();
+}
+
 std::optional<PerceivedFrame> ArmSkills::stillFrame(std::string& reason) {
+  const double began = driver_.now();
   const std::optional<double> rest = waitForRest(config_.motion.settle_timeout_s);
   if (!rest) {
     reason = abort_.load() ? "aborted" : "the arm did not come to rest";
@@ -734,6 +784,7 @@ std::optional<PerceivedFrame> ArmSkills::stillFrame(std::string& reason) {
   std::optional<PerceivedFrame> frame = perception_.perceivedAfter(*rest, config_.motion.frame_timeout_s, abort_);
   if (!frame) reason = abort_.load() ? "aborted" : "no camera frame captured at rest within the frame timeout";
   if (frame) recordWood(*frame);
+  noteWait("look", began);
   return frame;
 }
 
@@ -1168,13 +1219,49 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   if (touch.aborted) return aborted(touch.reason);
   if (!touch.ok) return fail(touch.reason);
   driver_.setVacuum(true);
-  // Started short of the skin on purpose: no point waiting the full seal time there.
+  // Started short of the skin on purpose, or about to feel for it: no point waiting the full
+  // seal time here (a cup that touches seals within tenths of a second).
+  double seal_began = driver_.now();
   std::optional<bool> sealed =
-      waitForGripper(driver_, abort_, true, before > 0.0 ? std::min(0.5, config_.grasp.grip_timeout_s) : config_.grasp.grip_timeout_s);
+      waitForGripper(driver_, abort_, true, before + config_.grasp.seal_search_m > 0.0 ? std::min(0.5, config_.grasp.grip_timeout_s)
+                                                                                   : config_.grasp.grip_timeout_s);
+  noteWait("seal wait", seal_began);
   // Feeling for the skin: the range of an apple placed by the pinhole model alone is centimetres
-  // off, the direction much less; a vacuum cup seals once it touches, so creep along the axis.
+  // off, the direction much less; a vacuum cup seals once it touches, so creep along the axis:
+  // one slow move that stops at the seal (the 1 cm steps, each planned, settled and waited on,
+  // took ~1 s per centimetre: 12 s where an apple had been pushed away), steps where it is refused.
   std::string crept;
-  for (double advanced = 0.01; sealed == false && advanced <= before + config_.grasp.seal_search_m + 1e-9;
+  auto describeCrept = [&](double advanced) {
+    const long past_cm = std::lround((advanced - before) * 100.0);
+    crept = ", " + std::to_string(std::labs(past_cm)) + " cm " + (past_cm < 0 ? "before" : "past") +
+            " the located surface" + (before > 0.0 ? " (range by the pinhole model)" : "");
+  };
+  double advanced_first = 0.01;
+  if (sealed == false && before + config_.grasp.seal_search_m > 0.0) {
+    Eigen::Isometry3d deepest = contact;
+    deepest.translation() += axis * (before + config_.grasp.seal_search_m);
+    const auto has_seal = [&] {
+      const auto g = driver_.gripper();
+      return g && g->holding;
+    };
+    const Motion feel = guardedMove(deepest, config_.grasp.feel_speed_m_s, has_seal, "feeling for the skin " + fmt(deepest.translation()));
+    if (feel.aborted) return aborted(feel.reason);
+    if (feel.planned && !feel.ok) {
+      driver_.setVacuum(false);
+      return fail(feel.reason);
+    }
+    if (feel.ok) {
+      const Eigen::Isometry3d reached = poses_.worldTTcp(currentJoints());
+      const double advanced = (reached.translation() - contact.translation()).dot(axis);
+      contact = reached;
+      seal_began = driver_.now();
+      sealed = waitForGripper(driver_, abort_, true, has_seal() ? 0.0 : std::min(0.5, config_.grasp.grip_timeout_s));
+      noteWait("seal wait", seal_began);
+      describeCrept(advanced);
+      advanced_first = before + config_.grasp.seal_search_m + 1.0;  // searched: no steps
+    }
+  }
+  for (double advanced = advanced_first; sealed == false && advanced <= before + config_.grasp.seal_search_m + 1e-9;
        advanced += 0.01) {
     Eigen::Isometry3d deeper = contact;
     deeper.translation() += axis * 0.01;
@@ -1182,10 +1269,10 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     if (step.aborted) return aborted(step.reason);
     if (!step.ok) break;
     contact = deeper;
-    const long past_cm = std::lround((advanced - before) * 100.0);
-    crept = ", " + std::to_string(std::labs(past_cm)) + " cm " + (past_cm < 0 ? "before" : "past") +
-            " the located surface" + (before > 0.0 ? " (range by the pinhole model)" : "");
+    describeCrept(advanced);
+    seal_began = driver_.now();
     sealed = waitForGripper(driver_, abort_, true, std::min(0.5, config_.grasp.grip_timeout_s));
+    noteWait("seal wait", seal_began);
   }
   if (!sealed) return aborted("approach: aborted while sealing");
   const bool holding = *sealed;

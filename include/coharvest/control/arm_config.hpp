@@ -77,9 +77,13 @@ struct GraspSettings {
   int servo_iterations = 3;         ///< re-localizations at the pre-grasp pose
   double servo_converged_m = 0.005; ///< stop servoing when the target moves less than this
   double grip_timeout_s = 2.0;      ///< vacuum on -> holding, and vacuum off -> released
-  /// No seal at the contact pose: advance along the approach in 1 cm steps up to this far
-  /// before giving up (a pinhole-localized apple is centimetres off in range; 0: off).
+  /// No seal at the contact pose: advance along the approach up to this far before giving up
+  /// (a pinhole-localized apple is centimetres off in range; 0: off) ...
   double seal_search_m = 0.0;
+  /// ... in one straight guarded move at this TCP speed, stopped the moment the cup reports a
+  /// seal (a vacuum gripper's "move until vacuum"); slow enough that the cup, polled every
+  /// 10 ms, passes the sim's 12 mm seal band in ~0.4 s. Where that move is refused, 1 cm steps.
+  double feel_speed_m_s = 0.03;
   /// Re-measured by depth at the pre-grasp pose, a target narrower than this is not an apple
   /// (a leaf edge or a twig the detector took for one): the approach ends with the target absent
   /// instead of pressing the cup into air. Commercial apples are 60-100 mm; 0 turns it off.

@@ -175,7 +175,18 @@ class ArmSkills {
   /// Some IK solution of `world_T_tcp`, or of it turned about the tool axis as moveToPose
   /// turns it, passes the checker as the obstacles stand now (no motion, no planning).
   [[nodiscard]] bool poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const;
-  [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what);
+  /// Sends the planned move and waits until the arm is at `goal` and still; `stop_when`, when
+  /// given and true on a poll, holds the arm where it is and counts as arrived.
+  [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what,
+                               const std::function<bool()>& stop_when = {});
+  /// The checked straight move to `world_T_tcp` (its tool turns as moveToPose tries them), timed
+  /// no faster than `tcp_speed_m_s` along the TCP's path, ended early where `stop_when` holds.
+  [[nodiscard]] Motion guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,
+                                   const std::function<bool()>& stop_when, const std::string& what);
+  /// IK and the planner for a TCP pose, the tool turned about its axis where the pose as given
+  /// has no free solution (the roll about the view axis is free).
+  [[nodiscard]] planning::MoveResult planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
+                                                planning::PathSearch search);
   /// When the current joints fail the checker with a self or ground contact, moves the arm out
   /// (back along -tool z, else a straight joint move to the nearest scan viewpoint, else to
   /// home_q), the contact it stands in tolerated for the first motion.recovery_relax_deg only.
@@ -211,6 +222,9 @@ class ArmSkills {
   [[nodiscard]] core::JointVector6 currentJoints() const;
   [[nodiscard]] SkillOutcome fail(std::string reason) const;
   [[nodiscard]] SkillOutcome aborted(std::string reason);
+  /// Adds "what S s" (sim seconds since `since`) to the command's timings: the waits that are
+  /// no motion (a still frame, a seal) are where a cycle's time goes unseen otherwise.
+  void noteWait(const std::string& what, double since);
 
   ArmDriver& driver_;
   PerceptionSource& perception_;

@@ -348,6 +348,10 @@ TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanL
   const SkillOutcome outcome = rig.skills.run(ArmTask{8, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
   ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
   EXPECT_NE(outcome.reason.find("2 cm past the located surface"), std::string::npos) << outcome.reason;
+  // One slow move that stopped at the seal, not a planned, settled and waited-on step per cm.
+  const std::string timings = rig.skills.motionTimings();
+  EXPECT_NE(timings.find("feeling for the skin stopped at"), std::string::npos) << timings;
+  EXPECT_EQ(timings.find("creep "), std::string::npos) << timings;
 
   // Without the search the same apple is not sealed.
   Rig strict;
