@@ -250,6 +250,11 @@ bool isArmStateFailure(std::string_view reason) {
                        has(": validation failed"));
 }
 
+bool approachHasNoPose(std::string_view reason) {
+  auto has = [&](std::string_view phrase) { return reason.find(phrase) != std::string_view::npos; };
+  return reason.starts_with("pre-grasp ") && (has(": goal invalid") || has(": no IK solution")) && !has("the other arm");
+}
+
 std::optional<int> blockedWaypointOf(std::string_view reason) {
   constexpr std::string_view kPrefix = "waypoint ";
   if (!reason.starts_with(kPrefix) || reason.find(": blocked: ") == std::string_view::npos) return std::nullopt;
@@ -686,7 +691,10 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
         const NodeId b = target_path_[static_cast<std::size_t>(*report->blocked_waypoint)];
         blocked_legs_.insert({std::min(a, b), std::max(a, b)});
       }
-      if (++pick_failures_[target_] >= config_.max_pick_attempts) {
+      if (report != nullptr && approachHasNoPose(report->reason)) {
+        pick_failures_[target_] = config_.max_pick_attempts;
+        journal_.appleAbandoned(target_, "no approach pose: " + report->reason, now_s);
+      } else if (++pick_failures_[target_] >= config_.max_pick_attempts) {
         journal_.appleAbandoned(target_,
                                 "gave up after " + std::to_string(pick_failures_[target_]) + " failed attempts" +
                                     (report != nullptr && !report->reason.empty() ? ": " + report->reason : ""),

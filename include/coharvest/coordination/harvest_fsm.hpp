@@ -137,6 +137,12 @@ struct CommandReport {
 /// stopped short against something its plan did not know of), else nullopt.
 [[nodiscard]] std::optional<int> blockedWaypointOf(std::string_view reason);
 
+/// An approach refused before it moved because no pre-grasp pose had a free IK solution on any
+/// approach axis ("pre-grasp (x, y, z): goal invalid ..." or "...: no IK solution ..."), and not
+/// for the other arm standing there ("the other arm"): the same apple with the same tree refuses
+/// the same way, so a retry only costs the traverse to it.
+[[nodiscard]] bool approachHasNoPose(std::string_view reason);
+
 struct CoordinatorConfig {
   int max_scan_attempts = 2;     ///< per scan, before going on with what is known
   int max_pick_attempts = 2;     ///< per apple, before it is abandoned

@@ -377,6 +377,38 @@ TEST_F(HarvestFsmTest, GraspArmWaitsWhileTheSearchArmStillWorks) {
   EXPECT_EQ(coordinator_->currentTarget(), 1U);
 }
 
+TEST_F(HarvestFsmTest, AnApproachWithNoPreGraspPoseIsAbandonedAtOnceOneTheOtherArmBlocksIsRetried) {
+  startAndScan();
+  answer(ArmRole::kSearch, failed("search scan failed"));
+  answer(ArmRole::kGrasp, ok());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kApproaching);
+  // The other arm in the way: it moves on, so the apple is tried again.
+  answer(ArmRole::kGrasp, failedAsTheArmSays("pre-grasp (0.10, -0.30, 1.04): goal invalid (all 8 IK solutions within "
+                                             "the limits are invalid (first: collision with an obstacle: gripper_link "
+                                             "touches the other arm's wrist_3_link))"));
+  EXPECT_EQ(journal_->progress().abandoned.count(1), 0U);
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+  EXPECT_EQ(coordinator_->currentTarget(), 1U);
+  answer(ArmRole::kGrasp, ok());
+  // The arm's own shape or the tree: it would refuse the same way again.
+  answer(ArmRole::kGrasp, failedAsTheArmSays("pre-grasp (0.10, -0.30, 1.04): goal invalid (all 8 IK solutions within "
+                                             "the limits are invalid (first: self-collision: base_link_inertia touches "
+                                             "forearm_link))"));
+  ASSERT_EQ(journal_->progress().abandoned.count(1), 1U);
+  EXPECT_THAT(journal_->progress().abandoned.at(1), ::testing::HasSubstr("no approach pose"));
+  EXPECT_NE(coordinator_->currentTarget(), 1U);
+}
+
+TEST(ApproachHasNoPose, OnlyARefusedPreGraspThatIsNotTheOtherArms) {
+  EXPECT_TRUE(approachHasNoPose("pre-grasp (0, 0, 1): no IK solution within the joint limits"));
+  EXPECT_TRUE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (wrist_1_link touches the tree (wood map, 9 voxels))"));
+  EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): no path found (RRT-Connect found no path)"));
+  EXPECT_FALSE(approachHasNoPose("contact (0, 0, 1): goal invalid (gripper_link touches the tree)"));
+  EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (gripper_link touches the other arm's forearm_link)"));
+  EXPECT_FALSE(approachHasNoPose("waypoint 1/2 (0, 0, 1): goal invalid"));
+}
+
 TEST_F(HarvestFsmTest, AFailedApproachIsRetriedThenAbandoned) {
   startAndScan();
   answer(ArmRole::kSearch, failed("search scan failed"));
