@@ -1250,6 +1250,9 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
       driver_.setVacuum(false);
       return fail(feel.reason);
     }
+    // Refused (on orchard_row seed 12 one such feel was, and 13 steps then went through): the
+    // log says why, for the next look at it.
+    if (!feel.planned) timings_ += (timings_.empty() ? "" : "; ") + feel.reason + ", felt for in 1 cm steps";
     if (feel.ok) {
       const Eigen::Isometry3d reached = poses_.worldTTcp(currentJoints());
       const double advanced = (reached.translation() - contact.translation()).dot(axis);
