@@ -15,7 +15,8 @@ set(_hil_scenarios
   "bad_scene|bad_scene|60|300"
   "missing_model|missing_model|60|400"
   "kill_grasp_arm|kill_grasp_arm|900|2400"
-  "kill_coordinator|kill_coordinator|900|2400")
+  "kill_coordinator|kill_coordinator|900|2400"
+  "camera_faults|camera_faults|600|1800")
 # kill_coordinator stalled in about one run of five until the coordinator kept one time base: a
 # restarted coordinator that started before the sim clock reached it stamped its first commands
 # with the steady clock (thousands of seconds) and their deadlines were never reached in sim time.
@@ -29,11 +30,13 @@ set(_hil_scenarios
 # within target_clearance_m of where B hung, the PLACE fold and every step back were refused a few
 # cm out, and the planned detour swept the stretched arm through the trunk (1 of 6 local runs).
 # PLACE keeps that clearance since 4e4a3ee: 8 of 8 local runs passed, 5 of them on B's route.
-# run_scenario.py also has camera_faults (30 % frames dropped, every apple's depth holed) and
-# orchard_row_seed11/12; not registered yet: camera_faults passed 3 of 4 runs in session 5 and 1 of
-# 2 in session 6 (the failures: apple A's seal gave way at ~280 N while pulling back, after the cup
-# had crept onto a pinhole-placed apple), 2 of 3 at c7e6a69 (session 8: one of two apples in the bin). The orchard picks well under 90 % of its ~20 reachable
-# apples (ARCHITECTURE.md, status).
+# camera_faults (30 % frames dropped, every apple's depth holed: the pinhole fallback carries both
+# picks) is registered since session 9: it had passed 3 of 4 runs in session 5, 1 of 2 in session 6
+# (the failures: apple A's seal gave way at ~280 N while pulling back, the held apple caught on a
+# branch that ODE made as hard as the trunk), 2 of 3 at c7e6a69; with bending branches (f6a89a9) 7
+# of 7 two-core runs at fe610a7 passed (~60 s sim and wall each), and 1 pinned to one core (taskset -c 0). run_scenario.py also has
+# orchard_row_seed11/12, not registered: the orchard picks about half of its ~20 reachable apples,
+# not 90 % (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)
