@@ -42,6 +42,9 @@ connect:
   max_candidates: 3
   start_search_m: 0.25
   foliage_give_m: 0.15   # leaves in the depth image count 15 cm further back: the cup pushes through them
+  sky_depth_m: 10.0      # sky-coloured pixels without depth read as 10 m away (the D435 gives none for the sky)
+  goal_skin_margin_m: 0.025  # the path ends where the apple's own skin is 2.5 cm deeper than the gripper check
+  remeasure_gate_m: 0.07     # the apple is located again in the planning frame (nearest within 7 cm)
 
 heartbeat_hz: 4
 status_hz: 2

@@ -8,6 +8,7 @@ coharvest_add_library(control
     arm_config.cpp
     arm_skills.cpp
     frame_perception.cpp
+    in_image_picture.cpp
     wood_map.cpp
   PUBLIC_DEPS coharvest::core coharvest::perception coharvest::planning Eigen3::Eigen opencv_core
   PRIVATE_DEPS yaml-cpp opencv_imgproc Threads::Threads)

@@ -344,13 +344,19 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         r.number(g, "min_apple_diameter_m", "grasp.min_apple_diameter_m", s.min_apple_diameter_m, 0.0, 0.1);
   }
   if (const YAML::Node k = r.map(root, "connect", "connect")) {
-    r.checkKeys(k, "connect.", {"max_candidates", "start_search_m", "foliage_give_m"});
+    r.checkKeys(k, "connect.", {"max_candidates", "start_search_m", "foliage_give_m", "sky_depth_m",
+                                  "goal_skin_margin_m", "remeasure_gate_m"});
     c.connect.max_candidates =
         static_cast<int>(r.number(k, "max_candidates", "connect.max_candidates", c.connect.max_candidates, 1, 100));
     c.connect.start_search_m =
         r.number(k, "start_search_m", "connect.start_search_m", c.connect.start_search_m, 0.0, 1.0);
     c.connect.foliage_give_m =
         r.number(k, "foliage_give_m", "connect.foliage_give_m", c.connect.foliage_give_m, 0.0, 0.5);
+    c.connect.sky_depth_m = r.number(k, "sky_depth_m", "connect.sky_depth_m", c.connect.sky_depth_m, 0.0, 65.0);
+    c.connect.goal_skin_margin_m = r.number(k, "goal_skin_margin_m", "connect.goal_skin_margin_m",
+                                            c.connect.goal_skin_margin_m, 0.0, 0.2);
+    c.connect.remeasure_gate_m =
+        r.number(k, "remeasure_gate_m", "connect.remeasure_gate_m", c.connect.remeasure_gate_m, 0.0, 0.2);
   }
   c.wood_map.enabled = c.role == ArmRole::kGrasp;
   if (const YAML::Node w = r.map(root, "wood_map", "wood_map")) {

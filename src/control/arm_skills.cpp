@@ -11,6 +11,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "coharvest/control/in_image_picture.hpp"
 #include "coharvest/planning/depth_image.hpp"
 #include "coharvest/planning/in_image_rrt_connect.hpp"
 
@@ -1572,6 +1573,25 @@ SkillOutcome ArmSkills::retreat(const ArmTask&) {
   return o;
 }
 
+std::optional<Eigen::Vector3d> ArmSkills::remeasureTarget(const Eigen::Vector3d& node, double stamp_s) {
+  const double gate = config_.connect.remeasure_gate_m;
+  if (!(gate > 0.0)) return std::nullopt;
+  const std::optional<PerceivedFrame> seen = perception_.perceivedAfter(stamp_s, config_.motion.frame_timeout_s, abort_);
+  if (!seen) return std::nullopt;
+  std::optional<Eigen::Vector3d> nearest;
+  double best = gate;
+  for (const LocatedApple& apple : seen->apples) {
+    // A pinhole range of a partly hidden apple is no better than the node's.
+    if (apple.method != perception::LocalizationMethod::kDepth) continue;
+    const double d = (apple.position_world - node).norm();
+    if (d < best) {
+      best = d;
+      nearest = apple.position_world;
+    }
+  }
+  return nearest;
+}
+
 SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& proposal) {
   task_id_ = task.id;
   timings_.clear();
@@ -1590,6 +1610,7 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     return fail(proposal.reason);
   }
   std::string tried;
+  std::string remeasured_note;
   const std::size_t candidates =
       std::min(ranked.candidates.size(), static_cast<std::size_t>(std::max(1, config_.connect.max_candidates)));
   for (std::size_t c = 0; c < candidates; ++c) {
@@ -1612,10 +1633,21 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     const Eigen::Isometry3d world_T_camera = poses_.worldTCamera(f.joints);
     const Eigen::Isometry3d camera_T_world = world_T_camera.inverse(Eigen::Isometry);
     const Eigen::Vector3d green = camera_T_world * task.green_positions[candidate.green_index];
-    const Eigen::Vector3d blue = camera_T_world * task.apple_position;
+    const std::optional<Eigen::Vector3d> remeasured = remeasureTarget(task.apple_position, f.stamp_s);
+    if (abort_.load()) return aborted("aborted");
+    if (remeasured) {
+      std::ostringstream note;
+      note.precision(3);
+      note << std::fixed << ", apple re-measured " << (*remeasured - task.apple_position).norm() << " m from its node";
+      remeasured_note = note.str();
+    }
+    const Eigen::Vector3d blue = camera_T_world * remeasured.value_or(task.apple_position);
     const double radius = positioning.config().node_radius_m;
     cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
     (void)fillTargetAppleHoles(filled, f.intrinsics, blue, radius);
+    if (config_.connect.sky_depth_m > 0.0 && f.bgr.size() == filled.size()) {
+      (void)markSkyFar(filled, f.bgr, config_.connect.sky_depth_m);
+    }
     if (config_.connect.foliage_give_m > 0.0 && f.bgr.size() == filled.size()) {
       (void)pushBackFoliage(filled, f.bgr, config_.connect.foliage_give_m);
     }
@@ -1624,8 +1656,14 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     depth.height = filled.rows;
     depth.data.assign(filled.begin<std::uint16_t>(), filled.end<std::uint16_t>());
     const planning::InImageRrtConnect planner(f.intrinsics, depth);
-    // The apple itself is occupied in the depth image: aim just in front of its visible surface.
-    const Eigen::Vector3d goal = blue - blue.normalized() * (radius + planner.config().clearance_m + 0.01);
+    // The apple itself is occupied in the depth image: aim in front of its visible surface, far
+    // enough that its own skin lies deeper than the goal's depth plus the clearance (the depth
+    // the gripper square is checked against) by goal_skin_margin_m, off the optical axis too:
+    // else a slightly large apple, or depth noise on it, blocks the goal with the target itself.
+    const double cos_off_axis = std::max(0.3, blue.z() / std::max(1e-9, blue.norm()));
+    const Eigen::Vector3d goal =
+        blue - blue.normalized() *
+                   ((radius + planner.config().clearance_m + config_.connect.goal_skin_margin_m) / cos_off_axis);
     Eigen::Vector3d start = green;
     const double to_goal = (goal - green).norm();
     if (planner.check(green) != planning::StateCheck::kFree && to_goal > 1e-6) {
@@ -1641,8 +1679,24 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
       }
     }
     const planning::InImagePlanResult plan = planner.plan(start, goal, static_cast<std::uint32_t>(task.id));
+    if (connect_pictures_ && f.bgr.size() == filled.size()) {
+      InImageAttempt attempt;
+      attempt.green_camera = green;
+      attempt.start_camera = start;
+      attempt.goal_camera = goal;
+      attempt.apple_camera = blue;
+      attempt.apple_radius_m = radius;
+      attempt.gripper_radius_m = planner.config().gripper_radius_m;
+      attempt.clearance_m = planner.config().clearance_m;
+      attempt.path_camera = plan.waypoints_camera;
+      attempt.caption = "path request " + std::to_string(task.id) + ", " + what + ": " +
+                        (plan.found ? "path of " + std::to_string(plan.waypoints_camera.size()) + " waypoint(s)"
+                                    : "no path: " + plan.reason);
+      connect_pictures_("connect_" + std::to_string(task.id) + "_" + std::to_string(c + 1),
+                        drawInImageAttempt(f.bgr, filled, f.intrinsics, attempt));
+    }
     if (!plan.found) {
-      tried += (tried.empty() ? "" : "; ") + what + ": In-Image RRT-Connect: " + plan.reason;
+      tried += (tried.empty() ? "" : "; ") + what + remeasured_note + ": In-Image RRT-Connect: " + plan.reason;
       continue;
     }
     proposal.found = true;
@@ -1659,7 +1713,7 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     shifted.precision(2);
     if (start != green) shifted << std::fixed << ", started " << (start - green).norm() << " m towards the apple (the green node is hidden)";
     o.reason = "path of " + std::to_string(proposal.waypoints_world.size()) + " waypoint(s) from node " +
-               std::to_string(proposal.start_node_id) + " via " + what + shifted.str();
+               std::to_string(proposal.start_node_id) + " via " + what + shifted.str() + remeasured_note;
     return o;
   }
   proposal.reason = "no candidate gave a path: " + tried;

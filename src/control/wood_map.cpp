@@ -267,4 +267,34 @@ int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const 
   return moved;
 }
 
+bool SkyColourRule::isSky(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
+  const bool grey_white = b >= min_grey_level && g >= min_grey_level && r >= min_grey_level;
+  const bool blue = b >= min_blue_level && b >= g && static_cast<int>(b) - static_cast<int>(r) > min_blue_over_red;
+  return grey_white || blue;
+}
+
+int markSkyFar(cv::Mat& depth_mm, const cv::Mat& bgr, double far_m, const SkyColourRule& rule) {
+  if (bgr.type() != CV_8UC3 || depth_mm.type() != CV_16UC1 || bgr.size() != depth_mm.size()) {
+    throw std::invalid_argument("markSkyFar: needs a CV_8UC3 colour image and a CV_16UC1 depth image of one size (" +
+                                std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) + " colour, " +
+                                std::to_string(depth_mm.cols) + "x" + std::to_string(depth_mm.rows) + " depth)");
+  }
+  if (!(far_m > 0.0) || !std::isfinite(far_m) || far_m > 65.0) {
+    throw std::invalid_argument("markSkyFar: far_m is " + std::to_string(far_m) +
+                                "; it must lie in (0, 65] m (16-bit millimetres)");
+  }
+  const auto far_mm = static_cast<std::uint16_t>(std::lround(1000.0 * far_m));
+  int set = 0;
+  for (int v = 0; v < bgr.rows; ++v) {
+    const auto* px = bgr.ptr<std::uint8_t>(v);
+    auto* depth = depth_mm.ptr<std::uint16_t>(v);
+    for (int u = 0; u < bgr.cols; ++u) {
+      if (depth[u] != 0 || !rule.isSky(px[3 * u], px[3 * u + 1], px[3 * u + 2])) continue;
+      depth[u] = far_mm;
+      ++set;
+    }
+  }
+  return set;
+}
+
 }  // namespace coharvest::control

@@ -105,6 +105,20 @@ struct ConnectSettings {
   /// (11 apples abandoned for no path over seeds 11-15) were a surface a few cm in front of the
   /// goal or under the gripper's square there.
   double foliage_give_m = 0.15;
+  /// Sky-coloured pixels without depth are read as this far away (markSkyFar; the D435's
+  /// nominal range ends at 10 m); 0 leaves them unknown. Over seed 13 of orchard_row, 16 of 24
+  /// attempts were refused for "no depth" under the gripper's square at the start or the goal,
+  /// nearly all of it sky seen through the canopy.
+  double sky_depth_m = 10.0;
+  /// The path's goal lies in front of the apple (node radius + the planner's clearance + this,
+  /// in depth): where the apple's own skin cannot block the gripper's square there. With 1 cm,
+  /// most goal refusals on orchard_row were the target's own front, nearer than the goal's depth
+  /// plus the clearance by a few mm (apples up to 4.4 cm in radius, depth noise).
+  double goal_skin_margin_m = 0.025;
+  /// The lone apple is measured again in the frame the path is planned on (the nearest apple
+  /// located by masked depth within this distance of its node) and the path aimed at it: a node
+  /// from a partly hidden view can be 5-6 cm off, and then its own skin blocks the goal. 0: off.
+  double remeasure_gate_m = 0.07;
 };
 
 /// Scan viewpoints given as places to look at (deploy/config/<role>_arm.yaml `scan_views`): the

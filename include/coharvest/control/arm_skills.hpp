@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <Eigen/Geometry>
+#include <opencv2/core.hpp>
 
 #include "coharvest/control/arm_config.hpp"
 #include "coharvest/control/arm_driver.hpp"
@@ -114,6 +115,8 @@ struct ScanView {
 class ArmSkills {
  public:
   using ObservationSink = std::function<void(const ViewpointObservation&)>;
+  /// Takes a picture by name (no extension), e.g. to write it into the run's report.
+  using PictureSink = std::function<void(const std::string& name, const cv::Mat& picture)>;
 
   /// Throws core::InputError when the model is not a UR arm.
   ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core::RobotModel& model, const ArmConfig& config,
@@ -128,6 +131,10 @@ class ArmSkills {
   [[nodiscard]] SkillOutcome retreat(const ArmTask& task);
   /// Search arm: Heuristic Positioning -> move -> still frame -> In-Image RRT-Connect.
   [[nodiscard]] SkillOutcome connect(const ConnectTask& task, PathProposalResult& proposal);
+
+  /// connect() hands each In-Image RRT-Connect attempt to `sink` as a picture of the frame it
+  /// planned on (drawInImageAttempt), named connect_<request id>_<candidate>. None by default.
+  void setConnectPictureSink(PictureSink sink) { connect_pictures_ = std::move(sink); }
 
   /// Any thread: the running command stops the arm and ends kAborted. Sticky until clearAbort().
   void requestAbort() { abort_.store(true); }
@@ -164,6 +171,9 @@ class ArmSkills {
     bool planned = false;  ///< a trajectory was sent (false: IK or the planner refused the goal)
     std::string reason;
   };
+  /// The lone apple near `node` (within ConnectSettings::remeasure_gate_m, by masked depth) in
+  /// a frame captured at or after `stamp_s`: its place as seen from this viewpoint, or none.
+  [[nodiscard]] std::optional<Eigen::Vector3d> remeasureTarget(const Eigen::Vector3d& node, double stamp_s);
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
                                     planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
@@ -232,6 +242,7 @@ class ArmSkills {
   ArmConfig config_;
   core::CameraIntrinsics intrinsics_;
   ObservationSink sink_;
+  PictureSink connect_pictures_;
   CameraPoseModel poses_;
   Eigen::Isometry3d tcp_T_camera_;
   Eigen::Isometry3d world_T_root_;

@@ -127,4 +127,21 @@ struct FoliageColourRule {
 /// same size (depth aligned to colour). Returns the number of pixels moved.
 int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule = {});
 
+/// Which sRGB pixels are sky: bright grey-white (every channel at least `min_grey_level`: an
+/// overcast or washed-out sky) or bright blue (blue at least `min_blue_level` and more than red by
+/// `min_blue_over_red`: a clear one). The arms' grey (~180 in the simulator), bark, leaves and
+/// fruit are neither.
+struct SkyColourRule {
+  int min_grey_level = 200;
+  int min_blue_level = 190;
+  int min_blue_over_red = 30;
+  [[nodiscard]] bool isSky(std::uint8_t b, std::uint8_t g, std::uint8_t r) const;
+};
+
+/// Gives every sky-coloured pixel without depth the depth `far_m`: the D435 reports nothing for
+/// the sky (beyond its range, and without texture to match), and an In-Image planner that
+/// reads that as unknown finds no path through the open gaps in a canopy. Pixels with depth
+/// keep it. Same size rules as pushBackFoliage. Returns the number of pixels set.
+int markSkyFar(cv::Mat& depth_mm, const cv::Mat& bgr, double far_m, const SkyColourRule& rule = {});
+
 }  // namespace coharvest::control

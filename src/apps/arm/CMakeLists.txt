@@ -2,4 +2,4 @@
 coharvest_add_executable(coharvest_arm
   SOURCES main.cpp arm_node.cpp
   DEPS coharvest::control coharvest::drivers coharvest::transport coharvest::perception coharvest::core
-    CLI11::CLI11 Threads::Threads)
+    CLI11::CLI11 Threads::Threads opencv_imgcodecs)

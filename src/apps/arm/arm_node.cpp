@@ -6,6 +6,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <deque>
+#include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <mutex>
@@ -13,6 +14,8 @@
 #include <sstream>
 #include <thread>
 #include <variant>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "coharvest/control/arm_skills.hpp"
 #include "coharvest/control/frame_perception.hpp"
@@ -126,6 +129,7 @@ struct ArmNode::Impl {
     estop_sub = std::make_unique<transport::Subscriber<m::EmergencyStop>>(
         participant, transport::topics::emergencyStop(), QosClass::kReliable, queue,
         [this](m::EmergencyStop&& e) { onEmergencyStop(e); });
+    if (!options.connect_picture_dir.empty()) enableConnectPictures(options.connect_picture_dir);
     if (role == ArmRole::kSearch) {
       proposal_pub = std::make_unique<transport::Publisher<m::PathProposal>>(participant, transport::topics::pathProposal(),
                                                                             QosClass::kReliable);
@@ -160,6 +164,28 @@ struct ArmNode::Impl {
     p.domain_id = options.domain_id;
     p.name = std::string("coharvest_arm.") + control::toString(role);
     return p;
+  }
+
+  // Pictures of the In-Image RRT-Connect attempts, written as they come; a report without them
+  // beats an arm that stops for one, so a failure to write only ends the pictures.
+  void enableConnectPictures(const std::filesystem::path& dir) {
+    std::error_code error;
+    std::filesystem::create_directories(dir, error);
+    if (error) {
+      throw core::InputError("--connect-pictures: cannot create '" + dir.string() + "': " + error.message() +
+                             "; pass a writable directory");
+    }
+    skills.setConnectPictureSink([this, dir](const std::string& name, const cv::Mat& picture) {
+      constexpr int kMaxPictures = 60;  // ~300 kB each: bounds a long run's report
+      if (connect_pictures_written >= kMaxPictures) return;
+      const std::filesystem::path file = dir / (name + ".png");
+      if (!cv::imwrite(file.string(), picture)) {
+        log("cannot write " + file.string() + "; no more connect pictures this run");
+        connect_pictures_written = kMaxPictures;
+        return;
+      }
+      ++connect_pictures_written;
+    });
   }
 
   void log(const std::string& line) {
@@ -534,6 +560,7 @@ struct ArmNode::Impl {
   drivers::SimArmDriver driver;
   control::InferenceWorker inference;
   control::ArmSkills skills;
+  int connect_pictures_written = 0;
   transport::MessageQueue queue;
   std::unique_ptr<transport::Publisher<m::Detections>> detections_pub;
   std::unique_ptr<transport::Publisher<m::AppleObservations>> observations_pub;

@@ -18,6 +18,7 @@
 //   rt/<arm>/joint_states, camera/rgbd, gripper_state, rt/sim/clock.
 
 #include <atomic>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -30,6 +31,8 @@ struct ArmNodeOptions {
   int domain_id = 0;
   std::string dds_profile;         ///< empty: $COHARVEST_DDS_PROFILE or the shipped localhost profile
   double connect_timeout_s = 30.0; ///< wall seconds to wait for the simulator's first joint state
+  /// Search arm: write a picture of each In-Image RRT-Connect attempt here; empty: none.
+  std::filesystem::path connect_picture_dir;
 };
 
 class ArmNode {

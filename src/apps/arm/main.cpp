@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
                  "wall seconds to wait for the simulator's joint states before giving up")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  app.add_option("--connect-pictures", options.connect_picture_dir,
+                 "Search arm: write a picture of each In-Image RRT-Connect attempt (the frame it planned on, the "
+                 "gripper's squares, unknown and blocking depth, the path) into this directory");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {

@@ -74,6 +74,11 @@ std::vector<ChildSpec> planChildren(const LaunchOptions& options, int domain) {
                         {binary(options, "coharvest_arm").string(), "--role", role, "--config",
                          armConfig(options, role).string(), "--scene", scene, "--domain", d},
                         logs / (role + "_arm.log")});
+    if (role == "search") {
+      // The In-Image RRT-Connect attempts, for the report (the paper's in-image path figures).
+      children.back().argv.insert(children.back().argv.end(),
+                                  {"--connect-pictures", (options.report_dir / "connect").string()});
+    }
   }
 
   ChildSpec coordinator{"coordinator",

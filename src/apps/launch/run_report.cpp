@@ -7,6 +7,7 @@
 #include <limits>
 #include <numeric>
 #include <sstream>
+#include <utility>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -442,6 +443,25 @@ void writeReportHtml(const nlohmann::ordered_json& report, const std::filesystem
                         fixed(snap.value("stamp_s", 0.0), 2) + " s, " +
                         std::to_string(snap.value("detections", 0)) + " detection(s)")
           << "</figcaption></figure>\n";
+    }
+  }
+  std::vector<std::string> connect_pictures;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(dir / "connect", error)) {
+    if (entry.path().extension() == ".png") connect_pictures.push_back(entry.path().filename().string());
+  }
+  if (!connect_pictures.empty()) {
+    // connect_<request>_<candidate>: in the order the Search arm made them.
+    std::sort(connect_pictures.begin(), connect_pictures.end(), [](const std::string& a, const std::string& b) {
+      return std::make_pair(a.size(), a) < std::make_pair(b.size(), b);
+    });
+    out << "<h2>The Search arm's In-Image RRT-Connect attempts</h2>\n<p>Each is the frame it planned on: magenta "
+           "has no depth (never free), red lies nearer than the goal's depth plus the clearance, blue is the lone "
+           "apple, green its green node; the white and cyan squares are the gripper at the start and the goal; "
+           "yellow is the path found.</p>\n";
+    for (const std::string& file : connect_pictures) {
+      out << "<figure><img src=\"connect/" << htmlEscape(file) << "\" alt=\"" << htmlEscape(file)
+          << "\"><figcaption>" << htmlEscape(file) << "</figcaption></figure>\n";
     }
   }
   out << "<p>Logs of every process are in <code>logs/</code>; the machine-readable figures in "

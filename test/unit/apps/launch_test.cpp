@@ -83,6 +83,9 @@ TEST_F(LaunchPlanTest, EveryChildGetsTheSceneAndTheDomain) {
   EXPECT_EQ(after(grasp, "--role"), "grasp");
   EXPECT_EQ(after(grasp, "--config"), (dir_ / "config" / "grasp_arm.yaml").string());
   EXPECT_EQ(after(find(children, "search_arm"), "--role"), "search");
+  // The Search arm draws its In-Image RRT-Connect attempts into the report; the Grasp arm makes none.
+  EXPECT_EQ(after(find(children, "search_arm"), "--connect-pictures"), (options_.report_dir / "connect").string());
+  EXPECT_EQ(std::find(grasp.argv.begin(), grasp.argv.end(), "--connect-pictures"), grasp.argv.end());
   const ChildSpec& coordinator = find(children, "coordinator");
   EXPECT_EQ(after(coordinator, "--journal"), (options_.report_dir / "coordinator.journal").string());
   EXPECT_EQ(after(coordinator, "--report-graph"), options_.report_dir.string());
@@ -235,6 +238,24 @@ TEST(RunReport, TimelinePngAndHtmlAreWritten) {
   EXPECT_NE(html.find("paper &lt;two&gt; apples"), std::string::npos);
   EXPECT_NE(html.find("<img src=\"timeline.png\""), std::string::npos);
   EXPECT_EQ(html.find("graph.png"), std::string::npos);  // not there, not linked
+  EXPECT_EQ(html.find("In-Image RRT-Connect"), std::string::npos);  // no connect pictures, no section
+
+  // Connect pictures are shown in the order the Search arm made them (request 9 before 10).
+  fs::create_directories(dir / "connect");
+  for (const char* name : {"connect_10_1.png", "connect_9_2.png", "connect_9_1.png"}) {
+    cv::imwrite((dir / "connect" / name).string(), image);
+  }
+  writeReportHtml(report, dir);
+  std::ifstream again(dir / "report.html");
+  const std::string with((std::istreambuf_iterator<char>(again)), std::istreambuf_iterator<char>());
+  const std::size_t first = with.find("<img src=\"connect/connect_9_1.png\"");
+  const std::size_t second = with.find("<img src=\"connect/connect_9_2.png\"");
+  const std::size_t third = with.find("<img src=\"connect/connect_10_1.png\"");
+  ASSERT_NE(first, std::string::npos) << with;
+  ASSERT_NE(second, std::string::npos);
+  ASSERT_NE(third, std::string::npos);
+  EXPECT_LT(first, second);
+  EXPECT_LT(second, third);
   fs::remove_all(dir);
 }
 

@@ -3,3 +3,4 @@ coharvest_add_test(control_arm_skills_test SOURCES arm_skills_test.cpp DEPS coha
 coharvest_add_test(control_frame_perception_test SOURCES frame_perception_test.cpp DEPS coharvest::control)
 coharvest_add_test(control_wood_map_test SOURCES wood_map_test.cpp DEPS coharvest::control)
 coharvest_add_test(control_arm_skills_wood_test SOURCES arm_skills_wood_test.cpp DEPS coharvest::control)
+coharvest_add_test(control_in_image_picture_test SOURCES in_image_picture_test.cpp DEPS coharvest::control)

@@ -238,5 +238,40 @@ TEST(WoodMap, BadInputIsRefusedNamingIt) {
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("must be CV_8UC3 and CV_16UC1")));
 }
 
+TEST(SkyColour, SkyWithoutDepthReadsFarAndNothingElseMoves) {
+  const SkyColourRule rule;
+  const auto sky = [&](int r, int g, int b) {
+    return rule.isSky(static_cast<std::uint8_t>(b), static_cast<std::uint8_t>(g), static_cast<std::uint8_t>(r));
+  };
+  EXPECT_TRUE(sky(240, 243, 245));    // overcast sky as the simulator renders it
+  EXPECT_TRUE(sky(124, 158, 206));    // clear sky, zenith
+  EXPECT_TRUE(sky(194, 212, 233));    // clear sky, horizon
+  EXPECT_FALSE(sky(180, 182, 186));   // the arms' grey
+  EXPECT_FALSE(sky(62, 63, 65));      // an arm link in shade
+  EXPECT_FALSE(sky(60, 101, 44));     // leaf
+  EXPECT_FALSE(sky(89, 77, 66));      // bark
+  EXPECT_FALSE(sky(230, 210, 60));    // sunlit yellow apple
+  EXPECT_FALSE(sky(200, 60, 50));     // red apple
+
+  // Sky without depth, sky with depth (a filled halo), an arm without depth, a leaf.
+  cv::Mat bgr(1, 4, CV_8UC3);
+  bgr.at<cv::Vec3b>(0, 0) = {245, 243, 240};
+  bgr.at<cv::Vec3b>(0, 1) = {245, 243, 240};
+  bgr.at<cv::Vec3b>(0, 2) = {65, 63, 62};
+  bgr.at<cv::Vec3b>(0, 3) = {44, 101, 60};
+  cv::Mat depth(1, 4, CV_16UC1, cv::Scalar(0));
+  depth.at<std::uint16_t>(0, 1) = 700;
+  depth.at<std::uint16_t>(0, 3) = 600;
+  EXPECT_EQ(markSkyFar(depth, bgr, 10.0), 1);
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 0), 10000);
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 1), 700);  // measured depth wins
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 2), 0);    // no depth, not sky: stays unknown
+  EXPECT_EQ(depth.at<std::uint16_t>(0, 3), 600);
+  EXPECT_THROW((void)markSkyFar(depth, bgr, 0.0), std::invalid_argument);
+  EXPECT_THROW((void)markSkyFar(depth, bgr, 70.0), std::invalid_argument);
+  cv::Mat small(1, 2, CV_16UC1, cv::Scalar(0));
+  EXPECT_THROW((void)markSkyFar(small, bgr, 10.0), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace coharvest::control
