@@ -1187,10 +1187,14 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
       break;
     }
     if (again == nullptr) {
-      SkillOutcome o = fail("approach: the target left the view at the pre-grasp pose (no detection within " +
-                            std::to_string(config_.grasp.target_gate_m) + " m of " + fmt(centre) + ")");
-      o.target_absent = true;
-      return o;
+      // The look this approach began with saw the apple; 8 cm from its skin one leaf between
+      // camera and fruit hides all of it, and that is no proof it is gone (orchard_row seeds
+      // 11-15: 3 hanging apples were marked empty this way). Keep the aim and feel for the skin:
+      // if nothing is there the cup seals on nothing and the pick fails, without losing the node.
+      by_pinhole = true;
+      look_range = (centre - live->world_T_camera.translation()).norm();
+      relooked += ", out of sight at the pre-grasp pose: kept the aim";
+      break;
     }
     if (again->method == perception::LocalizationMethod::kDepth && config_.grasp.min_apple_diameter_m > 0.0 &&
         again->diameter_m < config_.grasp.min_apple_diameter_m) {

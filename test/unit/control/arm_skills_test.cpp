@@ -489,6 +489,29 @@ TEST(ArmSkillsTest, AnAppleLeavesHideIsApproachedWhereTheGraphHasItAndFeltFor) {
   EXPECT_TRUE(front.driver.vacuum_commands.empty());
 }
 
+TEST(ArmSkillsTest, AnAppleOutOfSightAtThePreGraspPoseIsFeltForWhereTheFirstLookHadIt) {
+  // Seen from the start, nothing in view 8-12 cm from the skin (a leaf across the lens): the
+  // approach keeps the first look's aim and feels for the skin instead of calling it absent.
+  ArmConfig config = graspConfig();
+  config.grasp.seal_search_m = 0.03;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const double start_range = (poses.worldTCamera(rig.config.initial_q).translation() - kAppleA).norm();
+  ASSERT_GT(start_range, 0.35);
+  rig.perception.hidden_at = [&](const core::JointVector6& q) {
+    return (poses.worldTCamera(q).translation() - kAppleA).norm() < 0.35;
+  };
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    return std::abs((poses.worldTTcp(q).translation() - kAppleA).norm() - 0.04) <= 0.012;
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{15, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_FALSE(outcome.target_absent);
+  EXPECT_NE(outcome.reason.find("out of sight at the pre-grasp pose"), std::string::npos) << outcome.reason;
+}
+
 TEST(ArmSkillsTest, ScanLeavesOutPartlyHiddenApplesWhosePinholeRangeIsAGuess) {
   const Eigen::Vector3d hidden = kAppleA + Eigen::Vector3d(0.0, 0.12, 0.0);
   const auto count = [](const Rig& rig, perception::PinholeReason reason) {
