@@ -240,7 +240,9 @@ cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule) {
 }
 
 bool FoliageColourRule::isFoliage(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
-  return g > 0 && g >= min_green_ratio * r && g >= min_green_ratio * b;
+  if (g > 0 && g >= min_green_ratio * r && g >= min_green_ratio * b) return true;
+  const bool shaded = std::max({b, g, r}) <= max_shade_level;
+  return shaded && g > 0 && g >= r && g >= min_shade_green_over_blue * b;
 }
 
 int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule) {

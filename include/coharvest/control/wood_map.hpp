@@ -113,10 +113,14 @@ class WoodMap {
 [[nodiscard]] cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule);
 
 /// Which sRGB pixels are foliage: green the largest channel by `min_green_ratio` over red and
-/// over blue. Leaves (linear albedo about 0.06/0.15/0.04 in the simulator, sRGB green ~1.5x red)
-/// pass; yellow-green fruit (sRGB green ~1.1-1.2x red), bark, grey and sky do not.
+/// over blue, or, in shade (no channel above `max_shade_level`), green at least red and
+/// `min_shade_green_over_blue` times blue: the olive of a leaf seen edge-on or in its own shadow.
+/// Leaves (linear albedo about 0.06/0.15/0.04 in the simulator, sRGB green ~1.5x red) pass;
+/// yellow-green fruit (sRGB green ~1.1-1.2x red, and bright), bark, grey and sky do not.
 struct FoliageColourRule {
   double min_green_ratio = 1.25;
+  int max_shade_level = 119;
+  double min_shade_green_over_blue = 1.2;
   [[nodiscard]] bool isFoliage(std::uint8_t b, std::uint8_t g, std::uint8_t r) const;
 };
 

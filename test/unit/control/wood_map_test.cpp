@@ -86,6 +86,9 @@ TEST(WoodColour, FoliageIsPushedBackAndNothingElse) {
   EXPECT_TRUE(foliage(60, 101, 44));    // leaf, upper side
   EXPECT_TRUE(foliage(93, 121, 84));    // leaf, underside
   EXPECT_TRUE(foliage(15, 25, 12));     // leaf in shadow
+  EXPECT_TRUE(foliage(60, 64, 42));     // olive: a leaf edge-on or in its own shade
+  EXPECT_FALSE(foliage(130, 136, 90));  // the same hue, lit: a yellow-green apple's shaded side
+  EXPECT_FALSE(foliage(50, 45, 40));    // bark in shade
   EXPECT_FALSE(foliage(150, 170, 60));  // yellow-green apple
   EXPECT_FALSE(foliage(180, 40, 30));   // red apple
   EXPECT_FALSE(foliage(89, 77, 66));    // bark
