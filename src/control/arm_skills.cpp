@@ -818,6 +818,12 @@ std::size_t ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
   }
   v.at_viewpoint = true;
   v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
+  if (const auto g = driver_.gripper(); g && g->holding) {
+    // The apple in the cup (carried back to a node to be placed from there) fills the view
+    // nearer than the depth camera ranges, and its pinhole range is anywhere: a node made of it
+    // would send the arm to grasp air. This rare look publishes no apples.
+    v.frame.apples.clear();
+  }
   rememberVisit(v.viewpoint_position, frame.joints);
   if (sink_) sink_(v);
   return v.frame.apples.size();

@@ -80,8 +80,14 @@ const std::vector<Transition<GraspState>>& graspTable() {
       // An apple in the cup goes to the bin before anything else: never pick it twice.
       {G::kPlacingHeld, E::kCommandSucceeded, Guard::kNoApplesKnown, G::kScanning, Action::kSendScan},
       {G::kPlacingHeld, E::kCommandSucceeded, Guard::kOtherwise, G::kRecovering, Action::kRecordHeldAndMoveToLastNode},
+      // Blocked on the way to the bin with the apple still held: from the last green node the
+      // route is another; past max_held_returns it waits for a person.
+      {G::kPlacingHeld, E::kCommandFailed, Guard::kHeldReturnLeft, G::kReturningHeld, Action::kSendReturnHeld},
       {G::kPlacingHeld, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kPlacingHeld, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
+      {G::kReturningHeld, E::kCommandSucceeded, Guard::kAlways, G::kPlacingHeld, Action::kSendPlaceHeld},
+      {G::kReturningHeld, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
+      {G::kReturningHeld, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kOffline, E::kArmOnline, Guard::kGraspArmHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
       {G::kOffline, E::kArmOnline, Guard::kAlways, G::kRecovering, Action::kSendMoveToLastNode},
       {G::kEmergencyStopped, E::kResume, Guard::kGraspArmHolding, G::kPlacingHeld, Action::kSendPlaceHeld},
@@ -155,6 +161,8 @@ std::string_view toString(GraspState state) {
       return "recovering";
     case G::kPlacingHeld:
       return "placing_held";
+    case G::kReturningHeld:
+      return "returning_held";
     case G::kOffline:
       return "offline";
     case G::kEmergencyStopped:
@@ -284,6 +292,7 @@ void CoordinatorConfig::validate() const {
   notNegative(max_rescan_rounds, "max_rescan_rounds");
   notNegative(max_arm_state_retries, "max_arm_state_retries");
   notNegative(max_recovery_scans, "max_recovery_scans");
+  notNegative(max_held_returns, "max_held_returns");
   for (std::size_t i = 0; i < command_timeout_s.size(); ++i) {
     if (!(command_timeout_s[i] > 0.0) || !std::isfinite(command_timeout_s[i])) {
       throw std::invalid_argument("CoordinatorConfig.command_timeout_s[" +
@@ -524,6 +533,9 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
       return arm == ArmRole::kGrasp && report != nullptr && report->holding_apple;
     case Guard::kRecoveryScanLeft:
       return recovery_scans_ < config_.max_recovery_scans;
+    case Guard::kHeldReturnLeft:
+      return arm == ArmRole::kGrasp && report != nullptr && report->holding_apple &&
+             held_returns_ < config_.max_held_returns && journal_.graph().graspArmNode() != kNoNode;
     case Guard::kRescanLeft: {
       const auto rescans = rescans_.find(arm);
       const int done = rescans == rescans_.end() ? 0 : rescans->second;
@@ -649,7 +661,12 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
       send(request, now_s, out);
       return;
     }
+    case Action::kSendReturnHeld:
+      ++held_returns_;
+      act(arm, Action::kSendMoveToLastNode, report, now_s, out);
+      return;
     case Action::kRecordHeldAndMoveToLastNode:
+      held_returns_ = 0;
       if (target_ != kNoNode) {
         journal_.applePicked(target_, now_s);
       }

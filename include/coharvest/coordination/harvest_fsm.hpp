@@ -33,6 +33,9 @@ enum class GraspState : std::uint8_t {
   /// After a restart or re-sync the Grasp arm reported an apple in its cup: it goes to the bin
   /// before anything else, so that apple is never picked again.
   kPlacingHeld,
+  /// A held apple's PLACE failed (blocked on the way to the bin): the arm goes back to the last
+  /// green node first and places it again from there, CoordinatorConfig::max_held_returns times.
+  kReturningHeld,
   kOffline,
   kEmergencyStopped,
   kFinished,
@@ -157,6 +160,11 @@ struct CoordinatorConfig {
   /// row with a scan, whose viewpoints are joint configurations and need no IK, before the arm is
   /// stopped for a person; a pick resets the count. 0: stop at once.
   int max_recovery_scans = 2;
+  /// A held apple whose PLACE failed again (kPlacingHeld) is carried back to the last green node
+  /// and placed from there this many times before the arm is stopped for a person (orchard_row
+  /// seed 14: two PLACEs blocked by one scaffold branch had stopped the Grasp arm at 118 of
+  /// 300 s); a successful place resets the count. 0: stop at once.
+  int max_held_returns = 1;
   /// Seconds of sim/arm time a command may take before it counts as failed (and the arm is
   /// told to stop). Indexed by CommandKind.
   std::array<double, 7> command_timeout_s{120.0, 60.0, 40.0, 20.0, 40.0, 120.0, 5.0};
@@ -229,6 +237,7 @@ class HarvestCoordinator {
     kRescanLeft,
     kArmStateFailure,
     kRecoveryScanLeft,
+    kHeldReturnLeft,
     kOtherwise
   };
   enum class Action : std::uint8_t {
@@ -245,6 +254,7 @@ class HarvestCoordinator {
     kSendPlace,
     kSendPlaceHeld,
     kRecordHeldAndMoveToLastNode,
+    kSendReturnHeld,
     kMarkEmptyAndPlace,
     kMarkEmpty,
     kRecordPicked,
@@ -302,6 +312,7 @@ class HarvestCoordinator {
   std::size_t picked_at_search_scan_ = 0;
   std::map<planning::NodeId, int> arm_state_failures_;
   int recovery_scans_ = 0;  ///< in a row, since the last pick
+  int held_returns_ = 0;    ///< kReturningHeld trips since a held apple was last placed
 };
 
 }  // namespace coharvest::coordination

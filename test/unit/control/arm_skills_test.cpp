@@ -300,6 +300,28 @@ TEST(ArmSkillsTest, MoveAlongPublishesEachWaypointAsAViewpointEvenWithoutApples)
   EXPECT_GT(tcp.linear().col(2).dot((kAppleA - w2).normalized()), 0.999);
 }
 
+TEST(ArmSkillsTest, MoveAlongWithAnAppleInTheCupPublishesItsViewpointsButNoApples) {
+  // Carried back to a node to be placed from there: the held apple fills the view and hangs on
+  // no tree, so nothing this look locates may become a node.
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  ASSERT_TRUE(rig.driver.gripper()->holding);
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Vector3d w1 = poses.worldTTcp(rig.config.initial_q).translation() + Eigen::Vector3d(0.03, 0.0, 0.03);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {w1}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  ASSERT_EQ(rig.observations.size(), 1U);
+  EXPECT_TRUE(rig.observations[0].frame.apples.empty());
+
+  Rig empty_cup;  // the same look with the cup empty sees apple A
+  empty_cup.perception.apples = {kAppleA};
+  ASSERT_TRUE(empty_cup.skills.run(ArmTask{4, SkillKind::kMoveAlong, {w1}, std::nullopt, 0.0}).succeeded());
+  ASSERT_EQ(empty_cup.observations.size(), 1U);
+  EXPECT_EQ(empty_cup.observations[0].frame.apples.size(), 1U);
+}
+
 TEST(ArmSkillsTest, ApproachFailsWithTargetAbsentWhenNoDetectionIsNear) {
   Rig rig;
   rig.perception.apples = {kAppleA + Eigen::Vector3d(0.0, 0.3, 0.0)};

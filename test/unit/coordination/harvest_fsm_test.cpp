@@ -610,6 +610,59 @@ TEST_F(HarvestFsmTest, APlaceThatFailsWithTheAppleStillInTheCupIsMadeAgainBefore
   EXPECT_EQ(journal_->progress().picked.count(1), 1U);
 }
 
+TEST_F(HarvestFsmTest, AHeldAppleBlockedTwiceOnTheWayToTheBinIsCarriedBackToItsNodeAndPlacedFromThere) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
+  blocked.holding_apple = true;
+  answer(ArmRole::kGrasp, blocked);
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  answer(ArmRole::kGrasp, blocked);  // blocked again, from where the first one stopped
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  const CommandRequest back = arms_.lastFor(ArmRole::kGrasp);
+  ASSERT_EQ(back.kind, CommandKind::kMoveAlong) << "no approach, no stop: back to the last green node";
+  const planning::AppleGraph& graph = journal_->graph();
+  ASSERT_EQ(back.waypoints.size(), 1U);
+  EXPECT_LT((back.waypoints.front() - graph.node(graph.graspArmNode()).location).norm(), 1e-9);
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).target, 1U);
+  answer(ArmRole::kGrasp, ok());
+  EXPECT_EQ(journal_->progress().picked.count(1), 1U);
+  EXPECT_NE(coordinator_->graspState(), GraspState::kEmergencyStopped);
+}
+
+TEST_F(HarvestFsmTest, AHeldAppleStillBlockedAfterTheTripBackWaitsForAPerson) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
+  blocked.holding_apple = true;
+  answer(ArmRole::kGrasp, blocked);
+  answer(ArmRole::kGrasp, blocked);
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  answer(ArmRole::kGrasp, blocked);  // max_held_returns (1) used up
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U);
+}
+
+TEST_F(HarvestFsmTest, AHeldAppleWhoseTripBackFailsWaitsForAPerson) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
+  blocked.holding_apple = true;
+  answer(ArmRole::kGrasp, blocked);
+  answer(ArmRole::kGrasp, blocked);
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  answer(ArmRole::kGrasp, failed("waypoint 1/1: blocked"));
+  EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
+  EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
+}
+
 TEST_F(HarvestFsmTest, APlaceThatFailsWithAnEmptyCupGoesOnToTheNextApple) {
   ASSERT_NO_FATAL_FAILURE(graspAppleA());
   answer(ArmRole::kGrasp, ok());
