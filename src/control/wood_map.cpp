@@ -245,12 +245,20 @@ bool FoliageColourRule::isFoliage(std::uint8_t b, std::uint8_t g, std::uint8_t r
   return shaded && g > 0 && g >= r && g >= min_shade_green_over_blue * b;
 }
 
-int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule) {
+namespace {
+
+void requireAlignedColourAndDepth(const cv::Mat& bgr, const cv::Mat& depth_mm, const char* what) {
   if (bgr.type() != CV_8UC3 || depth_mm.type() != CV_16UC1 || bgr.size() != depth_mm.size()) {
-    throw std::invalid_argument("pushBackFoliage: needs a CV_8UC3 colour image and a CV_16UC1 depth image of one size (" +
+    throw std::invalid_argument(std::string(what) + ": needs a CV_8UC3 colour image and a CV_16UC1 depth image of one size (" +
                                 std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) + " colour, " +
                                 std::to_string(depth_mm.cols) + "x" + std::to_string(depth_mm.rows) + " depth)");
   }
+}
+
+}  // namespace
+
+int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule) {
+  requireAlignedColourAndDepth(bgr, depth_mm, "pushBackFoliage");
   if (!(give_m >= 0.0) || !std::isfinite(give_m)) {
     throw std::invalid_argument("pushBackFoliage: give_m is " + std::to_string(give_m) + "; it must be >= 0 m");
   }
@@ -276,11 +284,7 @@ bool SkyColourRule::isSky(std::uint8_t b, std::uint8_t g, std::uint8_t r) const 
 }
 
 int markSkyFar(cv::Mat& depth_mm, const cv::Mat& bgr, double far_m, const SkyColourRule& rule) {
-  if (bgr.type() != CV_8UC3 || depth_mm.type() != CV_16UC1 || bgr.size() != depth_mm.size()) {
-    throw std::invalid_argument("markSkyFar: needs a CV_8UC3 colour image and a CV_16UC1 depth image of one size (" +
-                                std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) + " colour, " +
-                                std::to_string(depth_mm.cols) + "x" + std::to_string(depth_mm.rows) + " depth)");
-  }
+  requireAlignedColourAndDepth(bgr, depth_mm, "markSkyFar");
   if (!(far_m > 0.0) || !std::isfinite(far_m) || far_m > 65.0) {
     throw std::invalid_argument("markSkyFar: far_m is " + std::to_string(far_m) +
                                 "; it must lie in (0, 65] m (16-bit millimetres)");

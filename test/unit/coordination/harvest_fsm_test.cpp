@@ -112,6 +112,22 @@ class HarvestFsmTest : public ::testing::Test {
     ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
     answer(ArmRole::kGrasp, ok());
   }
+  // A PLACE that fails blocked with the apple still in the cup.
+  CommandReport blockedHolding() const {
+    CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
+    blocked.holding_apple = true;
+    return blocked;
+  }
+  // Apple A in the cup, its PLACE and the placing_held retry both blocked.
+  void blockBothPlacesOfAppleA() {
+    ASSERT_NO_FATAL_FAILURE(graspAppleA());
+    answer(ArmRole::kGrasp, ok());
+    ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+    answer(ArmRole::kGrasp, blockedHolding());
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+    answer(ArmRole::kGrasp, blockedHolding());  // blocked again, from where the first one stopped
+    ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  }
   // Drives the Grasp arm to apple A (node 1) and lets the approach succeed: A is in the cup.
   void graspAppleA() {
     startAndScan();
@@ -611,15 +627,7 @@ TEST_F(HarvestFsmTest, APlaceThatFailsWithTheAppleStillInTheCupIsMadeAgainBefore
 }
 
 TEST_F(HarvestFsmTest, AHeldAppleBlockedTwiceOnTheWayToTheBinIsCarriedBackToItsNodeAndPlacedFromThere) {
-  ASSERT_NO_FATAL_FAILURE(graspAppleA());
-  answer(ArmRole::kGrasp, ok());
-  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
-  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
-  blocked.holding_apple = true;
-  answer(ArmRole::kGrasp, blocked);
-  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
-  answer(ArmRole::kGrasp, blocked);  // blocked again, from where the first one stopped
-  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  ASSERT_NO_FATAL_FAILURE(blockBothPlacesOfAppleA());
   const CommandRequest back = arms_.lastFor(ArmRole::kGrasp);
   ASSERT_EQ(back.kind, CommandKind::kMoveAlong) << "no approach, no stop: back to the last green node";
   const planning::AppleGraph& graph = journal_->graph();
@@ -635,29 +643,17 @@ TEST_F(HarvestFsmTest, AHeldAppleBlockedTwiceOnTheWayToTheBinIsCarriedBackToItsN
 }
 
 TEST_F(HarvestFsmTest, AHeldAppleStillBlockedAfterTheTripBackWaitsForAPerson) {
-  ASSERT_NO_FATAL_FAILURE(graspAppleA());
-  answer(ArmRole::kGrasp, ok());
-  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
-  blocked.holding_apple = true;
-  answer(ArmRole::kGrasp, blocked);
-  answer(ArmRole::kGrasp, blocked);
-  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  ASSERT_NO_FATAL_FAILURE(blockBothPlacesOfAppleA());
   answer(ArmRole::kGrasp, ok());
   ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
-  answer(ArmRole::kGrasp, blocked);  // max_held_returns (1) used up
+  answer(ArmRole::kGrasp, blockedHolding());  // max_held_returns (1) used up
   EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
   EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
   EXPECT_EQ(journal_->progress().picked.count(1), 0U);
 }
 
 TEST_F(HarvestFsmTest, AHeldAppleWhoseTripBackFailsWaitsForAPerson) {
-  ASSERT_NO_FATAL_FAILURE(graspAppleA());
-  answer(ArmRole::kGrasp, ok());
-  CommandReport blocked = failed("to the bin drop point: blocked: the arm stopped short");
-  blocked.holding_apple = true;
-  answer(ArmRole::kGrasp, blocked);
-  answer(ArmRole::kGrasp, blocked);
-  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  ASSERT_NO_FATAL_FAILURE(blockBothPlacesOfAppleA());
   answer(ArmRole::kGrasp, failed("waypoint 1/1: blocked"));
   EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
   EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
