@@ -43,7 +43,7 @@ connect:
   start_search_m: 0.25
   foliage_give_m: 0.15   # leaves in the depth image count 15 cm further back: the cup pushes through them
   sky_depth_m: 10.0      # sky-coloured pixels without depth read as 10 m away (the D435 gives none for the sky)
-  goal_skin_margin_m: 0.025  # the path ends where the apple's own skin is 2.5 cm deeper than the gripper check
+  goal_skin_margin_m: 0.01   # the path ends 10 cm before the apple's centre (2.5 cm had put paper_two_apples' B out of the first look)
   remeasure_gate_m: 0.07     # the apple is located again in the planning frame (nearest within 7 cm)
 
 heartbeat_hz: 4

@@ -1666,14 +1666,11 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     depth.height = filled.rows;
     depth.data.assign(filled.begin<std::uint16_t>(), filled.end<std::uint16_t>());
     const planning::InImageRrtConnect planner(f.intrinsics, depth);
-    // The apple itself is occupied in the depth image: aim in front of its visible surface, far
-    // enough that its own skin lies deeper than the goal's depth plus the clearance (the depth
-    // the gripper square is checked against) by goal_skin_margin_m, off the optical axis too:
-    // else a slightly large apple, or depth noise on it, blocks the goal with the target itself.
-    const double cos_off_axis = std::max(0.3, blue.z() / std::max(1e-9, blue.norm()));
+    // The apple itself is occupied in the depth image: aim in front of its visible surface, so
+    // far that its own skin lies about goal_skin_margin_m deeper than the goal's depth plus the
+    // clearance (the depth the gripper square is checked against).
     const Eigen::Vector3d goal =
-        blue - blue.normalized() *
-                   ((radius + planner.config().clearance_m + config_.connect.goal_skin_margin_m) / cos_off_axis);
+        blue - blue.normalized() * (radius + planner.config().clearance_m + config_.connect.goal_skin_margin_m);
     Eigen::Vector3d start = green;
     const double to_goal = (goal - green).norm();
     if (planner.check(green) != planning::StateCheck::kFree && to_goal > 1e-6) {

@@ -110,11 +110,13 @@ struct ConnectSettings {
   /// attempts were refused for "no depth" under the gripper's square at the start or the goal,
   /// nearly all of it sky seen through the canopy.
   double sky_depth_m = 10.0;
-  /// The path's goal lies in front of the apple (node radius + the planner's clearance + this,
-  /// in depth): where the apple's own skin cannot block the gripper's square there. With 1 cm,
-  /// most goal refusals on orchard_row were the target's own front, nearer than the goal's depth
-  /// plus the clearance by a few mm (apples up to 4.4 cm in radius, depth noise).
-  double goal_skin_margin_m = 0.025;
+  /// The path's goal lies in front of the apple's centre by the node radius + the planner's
+  /// clearance + this. On orchard_row many goal refusals were the target's own front skin, a
+  /// few mm nearer than the goal's depth plus the clearance (apples up to 4.4 cm in radius,
+  /// depth noise), but 2.5 cm put paper_two_apples' goal for apple B 12 cm out, where the Grasp
+  /// arm's first look no longer found B within its gate: 1 cm until the target's own pixels are
+  /// left out of the goal's check instead.
+  double goal_skin_margin_m = 0.01;
   /// The lone apple is measured again in the frame the path is planned on (the nearest apple
   /// located by masked depth within this distance of its node) and the path aimed at it: a node
   /// from a partly hidden view can be 5-6 cm off, and then its own skin blocks the goal. 0: off.

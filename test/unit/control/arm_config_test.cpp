@@ -318,13 +318,13 @@ TEST(ArmConfigTest, ConnectSettingsDefaultParseAndAreBounded) {
   const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
   EXPECT_DOUBLE_EQ(d.connect.sky_depth_m, 10.0);
   EXPECT_DOUBLE_EQ(d.connect.foliage_give_m, 0.15);
-  EXPECT_DOUBLE_EQ(d.connect.goal_skin_margin_m, 0.025);
+  EXPECT_DOUBLE_EQ(d.connect.goal_skin_margin_m, 0.01);
   EXPECT_DOUBLE_EQ(d.connect.remeasure_gate_m, 0.07);
   const ArmConfig c = parseArmConfig(
-      kValid + "connect: {sky_depth_m: 0, foliage_give_m: 0.1, goal_skin_margin_m: 0.01}\n", "arm.yaml");
+      kValid + "connect: {sky_depth_m: 0, foliage_give_m: 0.1, goal_skin_margin_m: 0.03}\n", "arm.yaml");
   EXPECT_DOUBLE_EQ(c.connect.sky_depth_m, 0.0);  // 0: the sky stays unknown
   EXPECT_DOUBLE_EQ(c.connect.foliage_give_m, 0.1);
-  EXPECT_DOUBLE_EQ(c.connect.goal_skin_margin_m, 0.01);
+  EXPECT_DOUBLE_EQ(c.connect.goal_skin_margin_m, 0.03);
   EXPECT_NE(errorOf(kValid + "connect: {goal_skin_margin_m: 0.5}\n").find("connect.goal_skin_margin_m"),
             std::string::npos);
   const std::string error = errorOf(kValid + "connect: {sky_depth_m: -1}\n");
