@@ -82,6 +82,36 @@ std::optional<core::JointVector6> TrajectoryFollower::targetAt(double t_s) const
   return ((1.0 - s) * a.positions + s * b.positions).eval();
 }
 
+std::optional<core::JointVector6> TrajectoryFollower::velocityAt(double t_s) const {
+  if (knots_.empty()) {
+    return std::nullopt;
+  }
+  const double tau = t_s - start_time_s_;
+  if (tau <= 0.0 || tau >= knots_.back().time_from_start_s) {
+    return core::JointVector6::Zero().eval();
+  }
+  const auto next = std::upper_bound(knots_.begin(), knots_.end(), tau, [](double value, const TrajectoryKnot& k) {
+    return value < k.time_from_start_s;
+  });
+  if (next == knots_.begin()) {
+    return ((knots_.front().positions - from_) / knots_.front().time_from_start_s).eval();
+  }
+  const TrajectoryKnot& a = *(next - 1);
+  const TrajectoryKnot& b = *next;
+  const double h = b.time_from_start_s - a.time_from_start_s;
+  if (a.velocities && b.velocities) {
+    // d/dt of targetAt's Hermite basis: (d/ds) / h.
+    const double s = (tau - a.time_from_start_s) / h;
+    const double s2 = s * s;
+    const double d00 = 6 * s2 - 6 * s;
+    const double d10 = 3 * s2 - 4 * s + 1;
+    const double d01 = -6 * s2 + 6 * s;
+    const double d11 = 3 * s2 - 2 * s;
+    return ((d00 * a.positions + d01 * b.positions) / h + d10 * *a.velocities + d11 * *b.velocities).eval();
+  }
+  return ((b.positions - a.positions) / h).eval();
+}
+
 // ---------------------------------------------------------------- FixedRateSchedule
 
 FixedRateSchedule::FixedRateSchedule(double rate_hz) : rate_hz_(rate_hz) {

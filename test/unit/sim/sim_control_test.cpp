@@ -53,6 +53,29 @@ TEST(TrajectoryFollower, FollowsTheCubicThroughKnotsWithVelocities) {
   EXPECT_LT((*follower.targetAt(0.5))[0], 0.25);
 }
 
+TEST(TrajectoryFollower, ItsVelocityIsTheSlopeOfItsTargets) {
+  TrajectoryFollower follower;
+  EXPECT_FALSE(follower.velocityAt(0.0).has_value());
+  TrajectoryKnot a = knot(0.5, 0.3);
+  TrajectoryKnot b = knot(1.5, 1.0);
+  TrajectoryKnot c = knot(2.0, 0.8);  // no velocity: linear from b
+  a.velocities = all(0.9);
+  b.velocities = all(-0.4);
+  follower.start(10.0, all(0.0), {a, b, c});
+  EXPECT_TRUE(follower.velocityAt(9.0)->isZero());   // before the start
+  EXPECT_TRUE(follower.velocityAt(13.0)->isZero());  // holding the last knot
+  // Before the first knot, between the cubic's knots and on the linear piece: the central
+  // difference of the targets.
+  for (const double t : {10.2, 10.5001, 10.8, 11.2, 11.4999, 11.7, 11.9}) {
+    constexpr double h = 1e-6;
+    const double slope = ((*follower.targetAt(t + h))[0] - (*follower.targetAt(t - h))[0]) / (2 * h);
+    EXPECT_NEAR((*follower.velocityAt(t))[0], slope, 1e-5) << "at t = " << t;
+  }
+  // The cubic leaves and meets its knots at their velocities.
+  EXPECT_NEAR((*follower.velocityAt(10.5 + 1e-9))[2], 0.9, 1e-6);
+  EXPECT_NEAR((*follower.velocityAt(11.5 - 1e-9))[4], -0.4, 1e-6);
+}
+
 TEST(TrajectoryFollower, AFirstKnotAtTimeZeroIsTheTargetAtOnce) {
   TrajectoryFollower follower;
   follower.start(5.0, all(0.0), {knot(0.0, 0.7)});

@@ -35,6 +35,9 @@ class TrajectoryFollower {
   [[nodiscard]] bool active() const { return !knots_.empty(); }
   /// The target at `t_s`; nullopt when no trajectory is being followed.
   [[nodiscard]] std::optional<core::JointVector6> targetAt(double t_s) const;
+  /// The rate of change of targetAt at `t_s` (rad/s): zero before the start and after the last
+  /// knot, the curve's derivative between knots; nullopt when no trajectory is being followed.
+  [[nodiscard]] std::optional<core::JointVector6> velocityAt(double t_s) const;
   /// True once `t_s` is at or past the last knot's time (the target then stays at the last knot).
   [[nodiscard]] bool finishedAt(double t_s) const;
   [[nodiscard]] double endTime() const;
