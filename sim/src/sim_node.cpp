@@ -172,8 +172,8 @@ class AppleLossLog {
       ++seen_;
       out << "coharvest_sim: apple " << e.apple_id + 1 << " " << e.what << ": t=" << fixed(e.time_s, 2) << " s, "
           << fixed(e.force_n, 1) << " N";
-      if (e.arm) out << " on the " << armRoleName(*e.arm) << " arm's cup" << (e.stem_intact ? ", stem intact" : ", stem broken")
-                      << (e.pressed_against.empty() ? "" : ", pressed against " + e.pressed_against);
+      if (e.arm) out << " on the " << armRoleName(*e.arm) << " arm's cup" << (e.stem_intact ? ", stem intact" : ", stem broken");
+      if (!e.pressed_against.empty()) out << (e.arm ? ", pressed against " : ", touching ") << e.pressed_against;
       out << "\n";
     }
     if (!events.empty()) out << std::flush;
@@ -755,7 +755,7 @@ struct SimNode::Impl {
             io.trajectory.cancel();
             continue;
           }
-          world.setJointTargets(io.role, *target);
+          world.setJointTargets(io.role, *target, io.trajectory.velocityAt(world.time() + step).value_or(core::JointVector6::Zero()));
           if (io.trajectory.finishedAt(world.time() + step)) {
             io.trajectory.cancel();
           }

@@ -221,6 +221,7 @@ struct SimWorld::Impl {
   std::optional<WoodCompliance> compliance;  ///< refers to `tree`
   std::set<ContactPair> touching;  ///< this step
   std::array<std::set<std::string>, 2> held_touching;  ///< this step: what each arm's held apple touches
+  std::map<int, std::set<std::string>> loose_touching;  ///< this step: what each apple on no cup touches
   CollisionEpisodes episodes;
   GroundTruth truth;
 
@@ -644,6 +645,12 @@ struct SimWorld::Impl {
     }
   }
 
+  static std::string joinNames(const std::set<std::string>& names) {
+    std::string joined;
+    for (const std::string& name : names) joined += (joined.empty() ? "" : ", ") + name;
+    return joined;
+  }
+
   // ---------------------------------------------------------------- contacts
   /// How the ground truth names a body: wood by its branch, "ground", "bin", "apple N", or
   /// "<role> arm <link>".
@@ -724,7 +731,11 @@ struct SimWorld::Impl {
     }
     // What a held apple is pressed against: the name a lost seal is reported with.
     for (const auto& [a, b] : {std::pair{t1, t2}, std::pair{t2, t1}}) {
-      if (a->kind != Kind::kApple || apples[static_cast<std::size_t>(a->apple)].held_by < 0) continue;
+      if (a->kind != Kind::kApple) continue;
+      if (apples[static_cast<std::size_t>(a->apple)].held_by < 0) {
+        loose_touching[a->apple].insert(nameOf(*b));
+        continue;
+      }
       held_touching[static_cast<std::size_t>(apples[static_cast<std::size_t>(a->apple)].held_by)].insert(nameOf(*b));
     }
     // Arm against anything but an apple is a collision in the ground truth: an apple brushed
@@ -743,7 +754,8 @@ struct SimWorld::Impl {
       for (int j = 0; j < 6; ++j) {
         const core::JointLimits& limits = model.joints()[static_cast<std::size_t>(j)].limits;
         const double error = arm.state.target[j] - arm.state.position[j];
-        const double v = std::clamp(config.joint_position_gain_per_s * error, -limits.velocity, limits.velocity);
+        const double v = std::clamp(arm.state.target_velocity[j] + config.joint_position_gain_per_s * error,
+                                    -limits.velocity, limits.velocity);
         dJointSetHingeParam(arm.hinge[static_cast<std::size_t>(j)], dParamVel, v);
       }
     }
@@ -754,6 +766,7 @@ struct SimWorld::Impl {
     }
     touching.clear();
     for (std::set<std::string>& names : held_touching) names.clear();
+    loose_touching.clear();
     dSpaceCollide(space, this, &nearCallback);
     dWorldStep(world, step_s);
     dJointGroupEmpty(contacts);
@@ -769,7 +782,8 @@ struct SimWorld::Impl {
         apple.stem_overload = force > scene.stem_break_force_n ? apple.stem_overload + 1 : 0;
         if (apple.stem_overload >= kOverloadSteps) {
           if (apple.held_by < 0) {
-            truth.apple_losses.push_back({time, static_cast<int>(i), "knocked off its stem", force, std::nullopt, false, ""});
+            truth.apple_losses.push_back({time, static_cast<int>(i), "knocked off its stem", force, std::nullopt, false,
+                                          joinNames(loose_touching[static_cast<int>(i)])});
           }
           dJointDestroy(apple.stem);
           apple.stem = nullptr;
@@ -797,12 +811,9 @@ struct SimWorld::Impl {
         if (arm.suction_overload >= kOverloadSteps) {
           if (arm.held_apple) {
             const AppleBody& held = apples[static_cast<std::size_t>(*arm.held_apple)];
-            std::string against;
-            for (const std::string& name : held_touching[static_cast<std::size_t>(a)]) {
-              against += (against.empty() ? "" : ", ") + name;
-            }
             truth.apple_losses.push_back({time, *arm.held_apple, "seal gave way", force,
-                                          kArmRoles[static_cast<std::size_t>(a)], held.stem != nullptr, against});
+                                          kArmRoles[static_cast<std::size_t>(a)], held.stem != nullptr,
+                                          joinNames(held_touching[static_cast<std::size_t>(a)])});
           }
           releaseArm(a);
         }
@@ -921,10 +932,15 @@ void SimWorld::step(double dt_s) {
 double SimWorld::time() const { return impl_->time; }
 double SimWorld::physicsStep() const { return impl_->step_s; }
 
-void SimWorld::setJointTargets(ArmRole arm, const core::JointVector6& q) {
+void SimWorld::setJointTargets(ArmRole arm, const core::JointVector6& q, const core::JointVector6& velocity) {
   const int a = arm == ArmRole::kGrasp ? 0 : 1;
   impl_->checkTargets(a, q, "SimWorld::setJointTargets");
+  if (!velocity.allFinite()) {
+    throw std::invalid_argument("SimWorld::setJointTargets: the " + std::string(armRoleName(arm)) +
+                                " arm's target velocity is not finite");
+  }
   impl_->arms[static_cast<std::size_t>(a)].state.target = q;
+  impl_->arms[static_cast<std::size_t>(a)].state.target_velocity = velocity;
 }
 
 JointState SimWorld::jointState(ArmRole arm) const {

@@ -80,6 +80,7 @@ TEST(SimWorld, PulledAt40NItDetachesBelow20NItStays) {
   EXPECT_EQ(losses[0].what, "knocked off its stem");
   EXPECT_GT(losses[0].force_n, 20.0);
   EXPECT_FALSE(losses[0].arm.has_value());
+  EXPECT_TRUE(losses[0].pressed_against.empty()) << losses[0].pressed_against;  // pulled, touching nothing
   EXPECT_TRUE(pulled.appleLossesSince(1).empty());
   pulled.setAppleExternalForce(0, Eigen::Vector3d::Zero());
   pulled.step(1.0);
@@ -208,6 +209,28 @@ TEST(SimWorld, JointsReachTheirTargetsWithinTheVelocityLimit) {
                 .cwiseAbs()
                 .maxCoeff(),
             2e-3);
+}
+
+TEST(SimWorld, ATrajectorysVelocityFedForwardKeepsTheJointsOnItWithoutLag) {
+  // The shoulder pan (no gravity on it) follows a 1 rad/s ramp for 0.6 s, once given the ramp's
+  // velocity, once only its positions: the position loop alone lags v / gain (1/12 rad).
+  double error_with = 0.0;
+  double error_without = 0.0;
+  for (const bool feed_forward : {true, false}) {
+    SimWorld world(sceneWith({}), ur5(), SimWorldConfig{}, camera160());
+    const core::JointVector6 start = world.jointState(ArmRole::kGrasp).position;
+    core::JointVector6 velocity = core::JointVector6::Zero();
+    velocity[0] = 1.0;
+    core::JointVector6 q = start;
+    for (int i = 1; i <= 600; ++i) {
+      q[0] = start[0] + 0.001 * i;
+      world.setJointTargets(ArmRole::kGrasp, q, feed_forward ? velocity : core::JointVector6::Zero());
+      world.step(0.001);
+    }
+    (feed_forward ? error_with : error_without) = std::abs(world.jointState(ArmRole::kGrasp).position[0] - q[0]);
+  }
+  EXPECT_LT(error_with, 0.01);
+  EXPECT_GT(error_without, 0.06);
 }
 
 TEST(SimWorld, TargetsOutsideTheLimitsAreRefused) {
@@ -421,6 +444,29 @@ TEST(SimWorld, ATwigPushedByTheArmGivesWayAsItsWoodBendsWoodThatDoesNotBendStops
   EXPECT_LT(sweepIntoATwig(SimWorldConfig{}.wood_elastic_modulus_pa), 0.02);
   EXPECT_LT(sweepIntoATwig(1e8), 0.02);
   EXPECT_GT(sweepIntoATwig(1e14), 0.05);
+}
+
+TEST(SimWorld, AnAppleKnockedOffByAnArmNamesTheLinkThatHitIt) {
+  // An apple hanging in the forearm's way as the shoulder pans 0.3 rad round.
+  const SceneDescription probe = sceneWith({});
+  const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(probe.grasp_arm.initial_q.data(), 6);
+  const Eigen::Isometry3d& world_T_base = probe.grasp_arm.world_T_base;
+  const Eigen::Vector3d forearm_middle =
+      world_T_base * (0.5 * (ur5().pose(q, "forearm_link", "base").translation() +
+                             ur5().pose(q, "wrist_1_link", "base").translation()));
+  const Eigen::Vector3d shoulder_axis = world_T_base.linear().col(2);
+  const Eigen::Vector3d apple = world_T_base.translation() +
+                                Eigen::AngleAxisd(0.15, shoulder_axis) * (forearm_middle - world_T_base.translation());
+  SimWorld world(sceneWith({apple}), ur5(), SimWorldConfig{}, camera160());
+  core::JointVector6 target = world.jointState(ArmRole::kGrasp).position;
+  target[0] += 0.3;
+  world.setJointTargets(ArmRole::kGrasp, target);
+  world.step(2.0);
+  const std::vector<AppleLossEvent> losses = world.appleLossesSince(0);
+  ASSERT_EQ(losses.size(), 1U);
+  EXPECT_EQ(losses[0].what, "knocked off its stem");
+  EXPECT_FALSE(losses[0].arm.has_value());
+  EXPECT_THAT(losses[0].pressed_against, HasSubstr("grasp arm "));
 }
 
 TEST(SimWorld, FramesCarryTheJointStateAtCapture) {

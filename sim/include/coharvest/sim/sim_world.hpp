@@ -20,8 +20,10 @@ namespace coharvest::sim {
 
 struct SimWorldConfig {
   double physics_rate_hz = 1000.0;  ///< fixed ODE step rate; at least 500 Hz
-  /// Position loop of the joint motors: commanded velocity = gain * error, clipped to the URDF
-  /// velocity limit; the motor torque is clipped to the URDF effort limit.
+  /// Position loop of the joint motors: commanded velocity = the trajectory's own velocity +
+  /// gain * error, clipped to the URDF velocity limit; the motor torque is clipped to the URDF
+  /// effort limit. Without the trajectory's velocity fed forward the joints lagged v / gain
+  /// behind it (0.17 rad at 2 rad/s) and every move ended with ~0.2 s of settling.
   double joint_position_gain_per_s = 12.0;
   /// Vacuum cup: the TCP must be within this of the apple surface ...
   double grasp_distance_tolerance_m = 0.012;
@@ -115,9 +117,10 @@ struct AppleLossEvent {
   double force_n = 0.0;            ///< the load that broke it, N
   std::optional<ArmRole> arm;      ///< the arm whose cup lost it ("seal gave way")
   bool stem_intact = false;        ///< "seal gave way": the apple still hung on its stem
-  /// "seal gave way": what the held apple touched in the step it was lost (wood by name,
-  /// "apple N", "ground", "bin", "<role> arm <link>"), comma-separated; empty: nothing (the load
-  /// was the stem's or the arm's own acceleration).
+  /// What the apple touched in the step it was lost (wood by name, "apple N", "ground", "bin",
+  /// "<role> arm <link>"), comma-separated: for "seal gave way" what the held apple was pressed
+  /// against (empty: the load was the stem's or the arm's own acceleration), for "knocked off
+  /// its stem" what pushed it off (empty: its own swing).
   std::string pressed_against;
 };
 
@@ -134,6 +137,8 @@ struct JointState {
   core::JointVector6 position = core::JointVector6::Zero();  ///< rad, unwrapped
   core::JointVector6 velocity = core::JointVector6::Zero();  ///< rad/s
   core::JointVector6 target = core::JointVector6::Zero();    ///< commanded position, rad
+  /// The commanded trajectory's own velocity at `target` (rad/s; zero when holding a position).
+  core::JointVector6 target_velocity = core::JointVector6::Zero();
 };
 
 /// A wrist camera frame with what a driver publishes alongside it.
@@ -186,7 +191,9 @@ class SimWorld {
   [[nodiscard]] double physicsStep() const;
 
   /// Throws std::invalid_argument naming the joint and its limits when a target is outside them.
-  void setJointTargets(ArmRole arm, const core::JointVector6& q);
+  /// `velocity` is the trajectory's velocity at q (fed forward); zero holds q.
+  void setJointTargets(ArmRole arm, const core::JointVector6& q,
+                       const core::JointVector6& velocity = core::JointVector6::Zero());
   [[nodiscard]] JointState jointState(ArmRole arm) const;
   /// Pose of the arm's TCP (URDF `tcp`) in the world, from the simulated bodies.
   [[nodiscard]] Eigen::Isometry3d tcpPose(ArmRole arm) const;
