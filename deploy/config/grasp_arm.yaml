@@ -63,6 +63,7 @@ grasp:
   servo_converged_m: 0.005
   grip_timeout_s: 2.0
   seal_search_m: 0.03             # no seal at the contact pose: creep up to 3 cm along the approach (pinhole range errors)
+  neighbour_core_share: 0.5      # the cup goes round the apples beside its target (their inner half), not through them
 
 heartbeat_hz: 4
 status_hz: 2

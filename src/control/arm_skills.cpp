@@ -415,23 +415,68 @@ void ArmSkills::recordWood(const PerceivedFrame& frame) {
 }
 
 void ArmSkills::updateWoodObstacles() {
-  if (!wood_map_) return;
+  const bool cores_changed = neighbour_applied_revision_ != neighbour_revision_;
+  if (!wood_map_ && !cores_changed) return;
   // Where the arm stands is free, whatever a reading said: else the planner refuses to start.
-  wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
-  if (wood_applied_ && wood_map_->revision() == wood_applied_revision_ && wood_target_ == wood_applied_target_) return;
+  if (wood_map_) wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
+  if (wood_applied_ && !cores_changed && wood_map_->revision() == wood_applied_revision_ &&
+      wood_target_ == wood_applied_target_) {
+    return;
+  }
   planning::WorldObstacles obstacles = fixedObstacles(config_);
-  const std::size_t voxels = wood_map_->addTo(obstacles, wood_target_);
-  obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels)";
+  const std::size_t voxels = wood_map_ ? wood_map_->addTo(obstacles, wood_target_) : 0;
+  if (wood_map_) obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels)";
+  const std::size_t fixed_spheres = obstacles.spheres.size();
+  obstacles.spheres.insert(obstacles.spheres.end(), neighbour_cores_.begin(), neighbour_cores_.end());
   const auto began = std::chrono::steady_clock::now();
   checker_.setObstacles(obstacles);
+  // A core the arm already reaches into where it stands (the camera beside a neighbour at the
+  // pre-grasp pose) is dropped: every move from here would be refused as starting in it.
+  const core::JointVector6 here = currentJoints();
+  for (planning::CollisionDetail d = checker_.explain(here); d.validity == planning::StateValidity::kObstacleCollision;
+       d = checker_.explain(here)) {
+    const auto core = std::find_if(obstacles.spheres.begin() + static_cast<std::ptrdiff_t>(fixed_spheres), obstacles.spheres.end(),
+                                   [&](const planning::ObstacleSphere& c) { return c.name == d.other; });
+    if (core == obstacles.spheres.end()) break;
+    timings_ += (timings_.empty() ? "" : "; ") + std::string("left out ") + core->name + " (" + d.link + " reaches into it)";
+    obstacles.spheres.erase(core);
+    checker_.setObstacles(obstacles);
+  }
   const double build_ms = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
+  const std::size_t cores = obstacles.spheres.size() - fixed_spheres;
   wood_applied_ = true;
-  wood_applied_revision_ = wood_map_->revision();
+  wood_applied_revision_ = wood_map_ ? wood_map_->revision() : 0;
   wood_applied_target_ = wood_target_;
+  neighbour_applied_revision_ = neighbour_revision_;
   std::ostringstream t;
   t.precision(0);
-  t << std::fixed << (timings_.empty() ? "" : "; ") << "wood map " << voxels << " voxels (octree " << build_ms << " ms)";
+  t << std::fixed << (timings_.empty() ? "" : "; ");
+  if (wood_map_) t << "wood map " << voxels << " voxels" << (cores > 0 ? ", " : "");
+  if (cores > 0) t << cores << " neighbour core(s)";
+  t << " (octree " << build_ms << " ms)";
   timings_ += t.str();
+}
+
+void ArmSkills::setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target) {
+  neighbour_cores_.clear();
+  ++neighbour_revision_;
+  if (config_.grasp.neighbour_core_share <= 0.0) return;
+  for (const LocatedApple& a : frame.apples) {
+    if (&a == target || a.method != perception::LocalizationMethod::kDepth || !(a.diameter_m > 0.0)) continue;
+    // A second box on the target itself is no neighbour.
+    if (target != nullptr && (a.position_world - target->position_world).norm() < 0.5 * target->diameter_m) continue;
+    planning::ObstacleSphere core;
+    core.centre = a.position_world;
+    core.radius = 0.5 * a.diameter_m * config_.grasp.neighbour_core_share;
+    core.name = "the core of the apple at " + fmt(a.position_world);
+    neighbour_cores_.push_back(core);
+  }
+}
+
+void ArmSkills::clearNeighbourCores() {
+  if (neighbour_cores_.empty()) return;
+  neighbour_cores_.clear();
+  ++neighbour_revision_;
 }
 
 Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
@@ -1090,6 +1135,11 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
 
 SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   if (!task.target) return fail("APPROACH_AND_GRASP needs a target");
+  // The neighbours' cores are this approach's obstacles only.
+  struct CoresCleared {
+    ArmSkills& skills;
+    ~CoresCleared() { skills.clearNeighbourCores(); }
+  } cores_cleared{*this};
   extendTrail(currentJoints());
   approach_began_ = trail_.size();
   held_centre_.reset();
@@ -1127,6 +1177,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     return o;
   }
   if (seen == nullptr) relooked += ", partly hidden: approached where the graph has it";
+  setNeighbourCores(*frame, seen != nullptr ? seen : hidden);
   Eigen::Vector3d centre = seen != nullptr ? seen->position_world : *task.target;
   double radius = 0.5 * (task.target_diameter_m > 0.0 ? task.target_diameter_m
                                                        : (seen != nullptr ? seen : hidden)->diameter_m);
@@ -1211,6 +1262,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
       o.target_absent = true;
       return o;
     }
+    setNeighbourCores(*live, again);
     const double moved = (again->position_world - centre).norm();
     centre = again->position_world;
     by_pinhole = again->method == perception::LocalizationMethod::kPinhole;

@@ -471,7 +471,7 @@ void ArmCollisionChecker::setObstacles(const WorldObstacles& obstacles) {
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
     pose.translation() = sphere.centre;
     placed.push_back({std::make_shared<fcl::Sphered>(sphere.radius), pose, sphere.radius});
-    names.push_back("sphere " + std::to_string(names.size() - obstacles.boxes.size()));
+    names.push_back(sphere.name.empty() ? "sphere " + std::to_string(names.size() - obstacles.boxes.size()) : sphere.name);
   }
   if (!obstacles.occupied_points.empty()) {
     if (!(obstacles.octree_resolution_m >= 0.001 && obstacles.octree_resolution_m <= 1.0)) {

@@ -88,6 +88,12 @@ struct GraspSettings {
   /// (a leaf edge or a twig the detector took for one): the approach ends with the target absent
   /// instead of pressing the cup into air. Commercial apples are 60-100 mm; 0 turns it off.
   double min_apple_diameter_m = 0.035;
+  /// The apples beside the target that the approach's first look (and the pre-grasp look)
+  /// placed by depth are obstacles of the approach, each as a sphere of this share of its
+  /// radius: the cup may brush a neighbour aside but not drive through it. 0: off. Pinhole-
+  /// placed neighbours are left out (their range is centimetres off), as are neighbours the arm
+  /// already touches where it stands.
+  double neighbour_core_share = 0.0;
 };
 
 /// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).

@@ -206,9 +206,14 @@ class ArmSkills {
   /// is left of its trajectory), before every plan; without a reading, or without its base
   /// pose in the config, there is no other arm to check against.
   void updateOtherArm();
-  /// Gives the checker the wood map (less what lies near the apple being approached) when it or
-  /// the target changed since the last plan, after carving out the arm where it stands.
+  /// Gives the checker the wood map (less what lies near the apple being approached) and the
+  /// cores of the apples beside it when any of these changed since the last plan, after
+  /// carving out the arm where it stands.
   void updateWoodObstacles();
+  /// The apples `frame` placed by depth, but the target (`target`, nullptr when hidden): each
+  /// one's core (grasp.neighbour_core_share of its radius) an obstacle of the approach's moves.
+  void setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target);
+  void clearNeighbourCores();
   /// Fuses the raw frame behind `frame` (the driver's newest, still at the same pose) into the
   /// wood map, its detections left out.
   void recordWood(const PerceivedFrame& frame);
@@ -278,6 +283,12 @@ class ArmSkills {
   /// branch the apple hung from, kept out for the approach, would otherwise hem in the cup.
   std::optional<Eigen::Vector3d> held_centre_;
   void extendTrail(const core::JointVector6& q);
+  /// The approach's obstacles besides the wood: the cores of the apples around its target, so
+  /// that the cup goes round them, not through (orchard_row: 13 apples in five runs were
+  /// knocked off their stems, most by the Grasp arm's gripper on its way to a neighbour).
+  std::vector<planning::ObstacleSphere> neighbour_cores_;
+  std::uint64_t neighbour_revision_ = 0;
+  std::uint64_t neighbour_applied_revision_ = 0;
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;

@@ -25,6 +25,7 @@ struct ObstacleBox {
 struct ObstacleSphere {
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();  ///< world frame (m)
   double radius = 0.0;                               ///< m
+  std::string name{};  ///< as a refusal names it; empty: "sphere <index>"
 };
 
 /// What the arm must not touch, as plain values. The measured points (e.g. the arms' depth

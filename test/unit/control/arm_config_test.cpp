@@ -314,6 +314,18 @@ TEST(ArmConfigTest, WoodMapIsOnForTheGraspArmAndValidated) {
 }
 
 
+TEST(ArmConfigTest, NeighbourCoresAreOffByDefaultBoundedAndShippedForTheGraspArm) {
+  EXPECT_DOUBLE_EQ(parseArmConfig(kValid, "arm.yaml").grasp.neighbour_core_share, 0.0);
+  EXPECT_DOUBLE_EQ(
+      parseArmConfig(replaced("grasp: {", "grasp: {neighbour_core_share: 0.4, "), "arm.yaml").grasp.neighbour_core_share, 0.4);
+  const std::string over = errorOf(replaced("grasp: {", "grasp: {neighbour_core_share: 1.5, "));
+  EXPECT_NE(over.find("grasp.neighbour_core_share"), std::string::npos) << over;
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  for (const char* file : {"grasp_arm.yaml", "grasp_arm_orchard_row.yaml"}) {
+    EXPECT_DOUBLE_EQ(loadArmConfig(dir / file).grasp.neighbour_core_share, 0.5) << file;
+  }
+}
+
 TEST(ArmConfigTest, ConnectSettingsDefaultParseAndAreBounded) {
   const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
   EXPECT_DOUBLE_EQ(d.connect.sky_depth_m, 10.0);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <filesystem>
 #include <iostream>
 #include <random>
@@ -354,6 +355,50 @@ TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
   // Pulled back along the approach axis, away from the apple.
   const Eigen::Vector3d tcp = poses.worldTTcp(rig.driver.joints()->position).translation();
   EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
+}
+
+TEST(ArmSkillsTest, AnApproachGoesRoundTheCoreOfAnAppleInTheCupsWayNotThroughIt) {
+  const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  const auto sealsOnA = [](const CameraPoseModel& poses) {
+    return [&poses](const core::JointVector6& q) {
+      const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+      const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
+      return std::abs(to_centre.norm() - 0.04) <= 0.012 &&
+             tcp.linear().col(2).dot(to_centre.normalized()) >= std::cos(0.35);
+    };
+  };
+  // A alone: where the cup passes half-way to the pre-grasp pose is where the neighbour hangs.
+  Rig alone;
+  const CameraPoseModel poses(alone.model, alone.config.world_T_base);
+  alone.perception.apples = {kAppleA};
+  alone.driver.seals = sealsOnA(poses);
+  ASSERT_TRUE(alone.skills.run(task).succeeded());
+  ASSERT_FALSE(alone.driver.trajectories.empty());
+  const planning::JointTrajectory& to_pre = alone.driver.trajectories.front();
+  const Eigen::Vector3d neighbour = poses.worldTTcp(to_pre.sample(0.5 * to_pre.duration()).position).translation();
+  ASSERT_GT((neighbour - kAppleA).norm(), 0.1) << "the neighbour would be the target";
+
+  for (const double share : {0.0, 0.5}) {
+    ArmConfig config = graspConfig();
+    config.grasp.neighbour_core_share = share;
+    Rig rig(config);
+    rig.perception.apples = {kAppleA, neighbour};
+    rig.driver.seals = sealsOnA(poses);
+    const SkillOutcome outcome = rig.skills.run(task);
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const planning::JointTrajectory& t : rig.driver.trajectories) {
+      for (int k = 0; k <= 100; ++k) {
+        const Eigen::Vector3d tcp = poses.worldTTcp(t.sample(t.duration() * k / 100.0).position).translation();
+        nearest = std::min(nearest, (tcp - neighbour).norm());
+      }
+    }
+    if (share == 0.0) {
+      EXPECT_LT(nearest, 0.01) << "without cores the cup drives through the neighbour's centre";
+    } else {
+      EXPECT_TRUE(outcome.succeeded()) << outcome.reason;
+      EXPECT_GT(nearest, 0.5 * 0.04) << "the cup passed inside the neighbour's core";
+    }
+  }
 }
 
 TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanLocated) {

@@ -100,6 +100,10 @@ TEST_F(JointSpacePlannerTest, BoxSphereAndOctreeObstaclesAreSeen) {
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), sphere).check(left_),
             StateValidity::kObstacleCollision);
   EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), sphere).check(right_), StateValidity::kValid);
+  // A refusal names a sphere as it was given, or by its index.
+  EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), sphere).explain(left_).other, "sphere 0");
+  sphere.spheres.front().name = "the apple at the tcp";
+  EXPECT_EQ(ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), sphere).explain(left_).other, "the apple at the tcp");
 
   WorldObstacles box;
   box.boxes.push_back({translation(tcp.x(), tcp.y(), tcp.z()), Eigen::Vector3d(0.1, 0.1, 0.1)});
