@@ -107,10 +107,12 @@ struct SphericalShellWorkspace {
 };
 
 struct AppleGraphConfig {
-  /// An observation is the same apple as a node when their centres are this close (m). Half of
-  /// a small apple's diameter (~0.06 m): two distinct apples' centres are at least one diameter
-  /// apart, a repeated detection of one apple lands within a few centimetres.
-  double association_distance_m = 0.035;
+  /// An observation is the same apple as a node when their centres are this close (m). Two
+  /// distinct apples' centres are at least one diameter apart (>= 0.06 m for the smallest fruit
+  /// a harvester takes); a repeated detection of one apple lands within a few centimetres, a
+  /// partly hidden one farther: at 0.035 m (half a small apple) orchard_row seed 13 gave one
+  /// apple two red nodes 3.6 cm apart, and the Grasp arm tried it four times instead of two.
+  double association_distance_m = 0.05;
   /// ... and their diameters differ by at most this much (m).
   double association_diameter_tolerance_m = 0.025;
   /// A Grasp-arm pose this close to an existing green node reuses that node (m): the arm came

@@ -192,7 +192,10 @@ TEST(AppleGraph, RepeatedObservationsAreAssociatedByDistanceAndSize) {
   EXPECT_NEAR(graph.node(apple).estimated_diameter_m, 0.085, 1e-12);
   EXPECT_EQ(graph.node(apple).observations, 2u);
 
-  // Too far away: a neighbouring apple.
+  // 4.5 cm off (a partly hidden view of it): still the same apple, no second node to try again.
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.51, 0.045, 0.0}, 0.08)).node, apple);
+  EXPECT_EQ(graph.node(apple).observations, 3u);
+  // Too far away: a neighbouring apple (centres of two apples are a diameter apart).
   EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.58, 0.0, 0.0}, 0.08)).outcome,
             ObservationOutcome::kNewBlueNode);
   // Close, but a very different size: not the same apple either.
