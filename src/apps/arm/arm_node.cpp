@@ -308,6 +308,7 @@ struct ArmNode::Impl {
     }
     const std::optional<control::SkillKind> kind = skillOf(c.type());
     if (!kind) return;  // validation refuses unknown types already
+    if (takenBefore(c.command_id(), "command")) return;
     if (estop_engaged.load()) {
       log("refused command " + std::to_string(c.command_id()) + ": emergency stop engaged");
       setStatus(Status{m::ARM_STATE_IDLE, c.command_id(), m::COMMAND_RESULT_FAILED,
@@ -332,7 +333,21 @@ struct ArmNode::Impl {
     enqueue(task, "command " + std::to_string(task.id));
   }
 
+  /// The coordinator sends a command again while no ArmStatus has named it: the first one may
+  /// never have arrived, or the status that named it may not have yet. An id is taken once (a
+  /// second SCAN would abort the first and start over); the status, repeated at status_hz,
+  /// answers for it.
+  bool takenBefore(std::uint64_t id, const char* what) {
+    if (id != 0 && id == last_taken_id) {
+      log(std::string(what) + " " + std::to_string(id) + " arrived again: already taken");
+      return true;
+    }
+    last_taken_id = id;
+    return false;
+  }
+
   void onPathRequest(const m::PathRequest& r) {
+    if (takenBefore(r.request_id(), "path request")) return;
     if (estop_engaged.load()) {
       setStatus(Status{m::ARM_STATE_IDLE, r.request_id(), m::COMMAND_RESULT_FAILED,
                        "emergency stop engaged; commands are refused until it is released", false, std::nullopt});
@@ -568,6 +583,7 @@ struct ArmNode::Impl {
   std::unique_ptr<transport::Publisher<m::Heartbeat>> heartbeat_pub;
   std::unique_ptr<transport::Publisher<m::PathProposal>> proposal_pub;
   std::unique_ptr<transport::Subscriber<m::ArmCommand>> command_sub;
+  std::uint64_t last_taken_id = 0;  ///< main thread only (onCommand, onPathRequest)
   std::unique_ptr<transport::Subscriber<m::EmergencyStop>> estop_sub;
   std::unique_ptr<transport::Subscriber<m::PathRequest>> request_sub;
 

@@ -276,6 +276,7 @@ bool CoordinatorNode::holding(ArmRole arm) const {
 
 void CoordinatorNode::markOffline(ArmRole arm, double wall_s) {
   online_[arm] = false;
+  unacknowledged_.erase(arm);  // the FSM answers for what the arm was doing
   // Its cup must be reported afresh: the last status may predate a crash mid-grasp.
   status_seen_[arm] = false;
   online_not_before_wall_[arm] = std::max(online_not_before_wall_[arm], wall_s);
@@ -287,6 +288,7 @@ bool CoordinatorNode::online(ArmRole arm) const {
 }
 
 void CoordinatorNode::onHeartbeat(ArmRole arm, double now_s, double wall_s, std::uint32_t pid) {
+  wall_s_ = std::max(wall_s_, wall_s);
   if (pid != 0U) {
     std::uint32_t& known = pid_[arm];
     if (started_ && known != 0U && known != pid && online(arm)) {
@@ -318,6 +320,7 @@ void CoordinatorNode::onHeartbeat(ArmRole arm, double now_s, double wall_s, std:
 
 void CoordinatorNode::start(const Eigen::Vector3d& grasp_arm_location, double now_s, double wall_s) {
   started_ = true;
+  wall_s_ = std::max(wall_s_, wall_s);
   for (const ArmRole arm : {ArmRole::kGrasp, ArmRole::kSearch}) {
     if (!seen(arm)) last_heartbeat_wall_[arm] = wall_s;
     online_[arm] = true;
@@ -339,6 +342,26 @@ void CoordinatorNode::send(const std::vector<CommandRequest>& requests, double n
     } else if (out.arm_command) {
       outputs_.sendArmCommand(request.arm, *out.arm_command);
     }
+    unacknowledged_[request.arm] = Unacknowledged{out, request.id, wall_s_};
+  }
+}
+
+void CoordinatorNode::resendUnacknowledged(double wall_s) {
+  for (auto it = unacknowledged_.begin(); it != unacknowledged_.end();) {
+    const auto [arm, sent] = *it;
+    const std::optional<CommandRequest> active = coordinator_.activeCommand(arm);
+    if (!active || active->id != sent.id) {
+      it = unacknowledged_.erase(it);  // ended or superseded: nothing to repeat
+      continue;
+    }
+    if (online(arm) && wall_s - sent.sent_wall_s >= config_.command_resend_s) {
+      log("no ArmStatus of the " + std::string(coordination::toString(arm)) + " arm has named #" + std::to_string(sent.id) +
+          " for " + std::to_string(wall_s - sent.sent_wall_s) + " s: sent again");
+      if (sent.out.path_request) outputs_.sendPathRequest(*sent.out.path_request);
+      if (sent.out.arm_command) outputs_.sendArmCommand(arm, *sent.out.arm_command);
+      it->second.sent_wall_s = wall_s;
+    }
+    ++it;
   }
 }
 
@@ -371,6 +394,10 @@ void CoordinatorNode::onArmStatus(const m::ArmStatus& status, double now_s, doub
   if (!arm) return;
   status_seen_[*arm] = true;
   holding_[*arm] = status.holding_apple();
+  wall_s_ = std::max(wall_s_, wall_s);
+  if (const auto it = unacknowledged_.find(*arm); it != unacknowledged_.end() && it->second.id == status.active_command_id()) {
+    unacknowledged_.erase(it);
+  }
   if (!started_) return;
   const std::optional<CommandReport> report = toReport(status);
   if (!report) return;
@@ -460,6 +487,7 @@ void CoordinatorNode::onEmergencyStop(const m::EmergencyStop& message, double no
 
 void CoordinatorNode::tick(double now_s, double wall_s) {
   if (!started_) return;
+  wall_s_ = std::max(wall_s_, wall_s);
   for (const ArmRole arm : {ArmRole::kGrasp, ArmRole::kSearch}) {
     if (online(arm) && wall_s - last_heartbeat_wall_[arm] > config_.heartbeat_timeout_s) {
       markOffline(arm, wall_s);
@@ -472,6 +500,7 @@ void CoordinatorNode::tick(double now_s, double wall_s) {
   }
   releaseHeld(now_s, wall_s);
   guarded("tick", [&] { send(coordinator_.tick(now_s), now_s); });
+  resendUnacknowledged(wall_s);
   publishChanges("timeout", now_s);
 }
 

@@ -87,6 +87,12 @@ struct CoordinatorNodeConfig {
   /// A returning arm is online once it also sent an ArmStatus (whether an apple is in the
   /// Grasp arm's cup decides what it does first), or after this long without one.
   double status_wait_s = 3.0;
+  /// A command or path request that no ArmStatus of its arm has named within this many wall
+  /// seconds is sent again, with the same id (the arm takes an id once). A reliable, volatile
+  /// DDS reader that matches its writer only after a sample was written treats that sample as
+  /// history: in one orchard_row run the Grasp arm never got its first SCAN and stood still
+  /// for the command's 120 s timeout.
+  double command_resend_s = 2.0;
 };
 
 /// Counts for the log and the summary.
@@ -163,6 +169,15 @@ class CoordinatorNode {
   std::map<coordination::ArmRole, bool> status_seen_;
   std::map<coordination::ArmRole, bool> holding_;
   void markOffline(coordination::ArmRole arm, double wall_s);
+  /// The last command or path request sent to each arm until one of its ArmStatus names it.
+  struct Unacknowledged {
+    OutgoingCommand out;
+    std::uint64_t id = 0;
+    double sent_wall_s = 0.0;
+  };
+  std::map<coordination::ArmRole, Unacknowledged> unacknowledged_;
+  void resendUnacknowledged(double wall_s);
+  double wall_s_ = 0.0;  ///< the latest wall time an input carried (send() has none of its own)
   bool estop_engaged_ = false;
   std::vector<HeldResult> held_;
   /// Path requests whose proposal already arrived: their result need not wait for it.

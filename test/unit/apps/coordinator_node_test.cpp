@@ -352,6 +352,29 @@ TEST_F(CoordinatorNodeTest, ProposalWithUnknownNodesIsLoggedAndDropped) {
   EXPECT_EQ(journal_->graph().nodeCount(), 1U);
 }
 
+TEST_F(CoordinatorNodeTest, ACommandNoArmStatusNamesIsSentAgainWithItsIdUntilOneDoes) {
+  startBoth();
+  ASSERT_EQ(out_.grasp.size(), 1U);
+  const std::uint64_t scan = out_.grasp[0].command_id();
+  advance(1.0);
+  EXPECT_EQ(out_.grasp.size(), 1U) << "not before command_resend_s";
+  advance(1.5);  // 2.5 s and no status named the scan: the first sample may never have arrived
+  ASSERT_EQ(out_.grasp.size(), 2U);
+  EXPECT_EQ(out_.grasp[1].command_id(), scan);
+  EXPECT_EQ(out_.grasp[1].type(), m::ARM_COMMAND_TYPE_SCAN);
+  // A status that names an older command does not count; one that names this one does.
+  node_->onArmStatus(status(m::COMMAND_RESULT_NONE, 0), now_, wall_);
+  advance(2.5);
+  ASSERT_EQ(out_.grasp.size(), 3U);
+  node_->onArmStatus(status(m::COMMAND_RESULT_RUNNING, scan), now_, wall_);
+  advance(2.5);
+  advance(2.5);
+  EXPECT_EQ(out_.grasp.size(), 3U) << "the arm has it";
+  // The Search arm never answered: its scan went out again every 2.5 s tick.
+  EXPECT_GE(out_.search.size(), 4U);
+  for (const m::ArmCommand& c : out_.search) EXPECT_EQ(c.command_id(), out_.search[0].command_id());
+}
+
 TEST_F(CoordinatorNodeTest, SilentArmGoesOfflineAndComesBack) {
   startBoth();
   now_ += 3.0;
