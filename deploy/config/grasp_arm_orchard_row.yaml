@@ -66,7 +66,7 @@ place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits
-  acceleration_rad_s2: 3.0
+  acceleration_rad_s2: 5.0      # what Universal Robots' ur_moveit_config joint_limits.yaml gives every UR joint (the arm limits torque, not acceleration); 3 until session 11
   rest_velocity_rad_s: 0.02
   arrival_tolerance_rad: 0.02
   settle_timeout_s: 5.0

@@ -31,7 +31,7 @@ scan_viewpoints_deg:
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits
-  acceleration_rad_s2: 3.0
+  acceleration_rad_s2: 5.0      # what Universal Robots' ur_moveit_config joint_limits.yaml gives every UR joint (the arm limits torque, not acceleration); 3 until session 11
   planner_iterations: 5000
   link_padding_m: 0.004
 

@@ -224,7 +224,8 @@ struct JointSpacePlannerConfig {
   std::string ik_base_frame = "base";
   /// rad/s^2 on every joint. Universal Robots publish no joint acceleration limit for the
   /// UR5 (CB3) in the datasheet or the ROS description this URDF comes from; 3 rad/s^2 is a
-  /// conservative default chosen here, not a UR figure.
+  /// conservative default chosen here, not a UR figure. The shipped arm configs use 5 rad/s^2,
+  /// the figure Universal Robots' ur_moveit_config (joint_limits.yaml) gives every joint.
   double acceleration_limit = 3.0;
   /// Fraction (0, 1] of the URDF velocity limits that the trajectory uses.
   double velocity_scale = 1.0;
