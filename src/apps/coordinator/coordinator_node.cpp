@@ -348,7 +348,7 @@ void CoordinatorNode::send(const std::vector<CommandRequest>& requests, double n
 
 void CoordinatorNode::resendUnacknowledged(double wall_s) {
   for (auto it = unacknowledged_.begin(); it != unacknowledged_.end();) {
-    const auto [arm, sent] = *it;
+    const auto& [arm, sent] = *it;
     const std::optional<CommandRequest> active = coordinator_.activeCommand(arm);
     if (!active || active->id != sent.id) {
       it = unacknowledged_.erase(it);  // ended or superseded: nothing to repeat
