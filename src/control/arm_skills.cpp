@@ -31,6 +31,12 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// In a connect frame, pixels on the lone blue apple's disc up to this far in front of its
+/// nominal front surface are its own skin (a larger apple than nominal, a leaf lying on it) ...
+constexpr double kTargetSkinBandM = 0.02;
+/// ... and count this far behind that surface: the gripper square at the goal then clears it,
+/// a path state deeper than the goal does not.
+constexpr double kTargetSkinGiveM = 0.01;
 /// Two configurations at one place this close in every joint are one look.
 constexpr double kSameLookRad = 0.05;
 /// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
@@ -209,35 +215,6 @@ std::vector<std::size_t> serpentine(const std::array<int, 3>& counts, const std:
     }
   }
   return order;
-}
-
-/// Depth holes on the lone blue apple's own disc (a dark or glossy skin the camera cannot
-/// range, or the sim's depth-hole fault) read as the apple's front surface at its estimated
-/// place: the detection says the apple is there, and unknown pixels are never free to
-/// In-Image RRT-Connect, so a hole there would hide every start in front of the apple.
-/// Returns the number of pixels filled.
-int fillTargetAppleHoles(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
-                         double radius_m) {
-  if (!(apple_camera.z() > radius_m) || !(radius_m > 0.0)) return 0;
-  const double u0 = intrinsics.cx + intrinsics.fx * apple_camera.x() / apple_camera.z();
-  const double v0 = intrinsics.cy + intrinsics.fy * apple_camera.y() / apple_camera.z();
-  const double r_px = intrinsics.fx * radius_m / apple_camera.z();
-  const auto surface_mm = static_cast<std::uint16_t>(std::lround(1000.0 * (apple_camera.norm() - radius_m)));
-  int filled = 0;
-  const int v_lo = std::max(0, static_cast<int>(std::floor(v0 - r_px)));
-  const int v_hi = std::min(depth_mm.rows - 1, static_cast<int>(std::ceil(v0 + r_px)));
-  const int u_lo = std::max(0, static_cast<int>(std::floor(u0 - r_px)));
-  const int u_hi = std::min(depth_mm.cols - 1, static_cast<int>(std::ceil(u0 + r_px)));
-  for (int v = v_lo; v <= v_hi; ++v) {
-    auto* row = depth_mm.ptr<std::uint16_t>(v);
-    for (int u = u_lo; u <= u_hi; ++u) {
-      if (row[u] == 0 && std::hypot(u - u0, v - v0) <= r_px) {
-        row[u] = surface_mm;
-        ++filled;
-      }
-    }
-  }
-  return filled;
 }
 
 }  // namespace
@@ -1707,6 +1684,11 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     const double radius = positioning.config().node_radius_m;
     cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
     (void)fillTargetAppleHoles(filled, f.intrinsics, blue, radius);
+    // The apple's own skin is what the path goes to, not an obstacle of its goal: with the goal
+    // 5 cm before a nominal 4 cm radius, a slightly larger apple or a centre a few millimetres
+    // deep put its skin inside the gripper square's clearance (54 of 61 requests over seeds
+    // 11-15 ended 'goal blocked for the gripper').
+    (void)pushBackTargetApple(filled, f.intrinsics, blue, radius, kTargetSkinBandM, kTargetSkinGiveM);
     if (config_.connect.sky_depth_m > 0.0 && f.bgr.size() == filled.size()) {
       (void)markSkyFar(filled, f.bgr, config_.connect.sky_depth_m);
     }

@@ -255,7 +255,60 @@ void requireAlignedColourAndDepth(const cv::Mat& bgr, const cv::Mat& depth_mm, c
   }
 }
 
+/// Calls `visit(depth)` for every pixel of `depth_mm` on the apple's projected disc.
+template <class Visit>
+void forEachPixelOnDisc(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                        double radius_m, Visit&& visit) {
+  if (!(apple_camera.z() > radius_m) || !(radius_m > 0.0)) return;
+  const double u0 = intrinsics.cx + intrinsics.fx * apple_camera.x() / apple_camera.z();
+  const double v0 = intrinsics.cy + intrinsics.fy * apple_camera.y() / apple_camera.z();
+  const double r_px = intrinsics.fx * radius_m / apple_camera.z();
+  const int v_lo = std::max(0, static_cast<int>(std::floor(v0 - r_px)));
+  const int v_hi = std::min(depth_mm.rows - 1, static_cast<int>(std::ceil(v0 + r_px)));
+  const int u_lo = std::max(0, static_cast<int>(std::floor(u0 - r_px)));
+  const int u_hi = std::min(depth_mm.cols - 1, static_cast<int>(std::ceil(u0 + r_px)));
+  for (int v = v_lo; v <= v_hi; ++v) {
+    auto* row = depth_mm.ptr<std::uint16_t>(v);
+    for (int u = u_lo; u <= u_hi; ++u) {
+      if (std::hypot(u - u0, v - v0) <= r_px) visit(row[u]);
+    }
+  }
+}
+
 }  // namespace
+
+int fillTargetAppleHoles(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                         double radius_m) {
+  const auto surface_mm = static_cast<std::uint16_t>(std::lround(1000.0 * (apple_camera.norm() - radius_m)));
+  int filled = 0;
+  forEachPixelOnDisc(depth_mm, intrinsics, apple_camera, radius_m, [&](std::uint16_t& depth) {
+    if (depth != 0) return;
+    depth = surface_mm;
+    ++filled;
+  });
+  return filled;
+}
+
+int pushBackTargetApple(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                        double radius_m, double band_m, double give_m) {
+  if (depth_mm.type() != CV_16UC1) throw std::invalid_argument("pushBackTargetApple: needs a CV_16UC1 depth image");
+  if (!(band_m >= 0.0) || !(give_m >= 0.0)) {
+    throw std::invalid_argument("pushBackTargetApple: band_m (" + std::to_string(band_m) + ") and give_m (" +
+                                std::to_string(give_m) + ") must be >= 0 m");
+  }
+  const double front_m = apple_camera.z() - radius_m;
+  const double nearest_mm = 1000.0 * (front_m - band_m);
+  const double moved_mm = 1000.0 * (front_m + give_m);
+  if (!(moved_mm > 0.0) || moved_mm > 65535.0) return 0;
+  const auto moved = static_cast<std::uint16_t>(std::lround(moved_mm));
+  int count = 0;
+  forEachPixelOnDisc(depth_mm, intrinsics, apple_camera, radius_m, [&](std::uint16_t& depth) {
+    if (depth == 0 || depth < nearest_mm || depth >= moved) return;
+    depth = moved;
+    ++count;
+  });
+  return count;
+}
 
 int pushBackFoliage(cv::Mat& depth_mm, const cv::Mat& bgr, double give_m, const FoliageColourRule& rule) {
   requireAlignedColourAndDepth(bgr, depth_mm, "pushBackFoliage");

@@ -148,4 +148,20 @@ struct SkyColourRule {
 /// keep it. Same size rules as pushBackFoliage. Returns the number of pixels set.
 int markSkyFar(cv::Mat& depth_mm, const cv::Mat& bgr, double far_m, const SkyColourRule& rule = {});
 
+/// Depth holes on the lone blue apple's own disc (a dark or glossy skin the camera cannot
+/// range, or the sim's depth-hole fault) read as the apple's front surface at its estimated
+/// place (`apple_camera` in the camera's optical frame, `radius_m`): the detection says the
+/// apple is there, and unknown pixels are never free to In-Image RRT-Connect, so a hole there
+/// would hide every start in front of the apple. Returns the number of pixels filled.
+int fillTargetAppleHoles(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                         double radius_m);
+
+/// Pixels on the same disc whose depth lies from `band_m` in front of the apple's nominal
+/// front surface (z - radius) to `give_m` behind it are the apple's own skin, the surface the
+/// path goes to: they read `give_m` behind that front surface. Nearer pixels (a leaf well in
+/// front), farther ones and holes keep their depth. Throws std::invalid_argument for a depth
+/// image that is not CV_16UC1 or a negative band or give. Returns the number of pixels moved.
+int pushBackTargetApple(cv::Mat& depth_mm, const core::CameraIntrinsics& intrinsics, const Eigen::Vector3d& apple_camera,
+                        double radius_m, double band_m, double give_m);
+
 }  // namespace coharvest::control

@@ -276,5 +276,31 @@ TEST(SkyColour, SkyWithoutDepthReadsFarAndNothingElseMoves) {
   EXPECT_THROW((void)markSkyFar(small, bgr, 10.0), std::invalid_argument);
 }
 
+TEST(TargetApple, ItsOwnSkinReadsBehindItsFrontSurfaceLeavesBeforeItAndWhatLiesOutsideStay) {
+  // The apple 0.70 m ahead on the optical axis, nominal radius 0.04 m: its disc has a radius of
+  // 34 px round the principal point, its nominal front is at 0.66 m.
+  const Eigen::Vector3d apple(0.0, 0.0, 0.70);
+  cv::Mat depth(480, 640, CV_16UC1, cv::Scalar(1000));  // background at 1 m
+  depth.at<std::uint16_t>(240, 320) = 652;   // skin of a larger apple, 8 mm before the nominal front
+  depth.at<std::uint16_t>(240, 310) = 665;   // skin beside the nearest point
+  depth.at<std::uint16_t>(240, 330) = 600;   // a leaf 6 cm before the apple
+  depth.at<std::uint16_t>(250, 320) = 0;     // a hole
+  depth.at<std::uint16_t>(240, 280) = 655;   // off the disc (40 px from its centre)
+  EXPECT_EQ(pushBackTargetApple(depth, intrinsics(), apple, 0.04, 0.02, 0.01), 2);
+  EXPECT_EQ(depth.at<std::uint16_t>(240, 320), 670);
+  EXPECT_EQ(depth.at<std::uint16_t>(240, 310), 670);
+  EXPECT_EQ(depth.at<std::uint16_t>(240, 330), 600);   // an obstacle in front of the apple stays one
+  EXPECT_EQ(depth.at<std::uint16_t>(250, 320), 0);     // unknown stays unknown
+  EXPECT_EQ(depth.at<std::uint16_t>(240, 280), 655);   // not the apple's
+  EXPECT_EQ(depth.at<std::uint16_t>(245, 325), 1000);  // behind it: farther already
+  EXPECT_THROW((void)pushBackTargetApple(depth, intrinsics(), apple, 0.04, -0.01, 0.01), std::invalid_argument);
+  cv::Mat bgr(4, 4, CV_8UC3);
+  EXPECT_THROW((void)pushBackTargetApple(bgr, intrinsics(), apple, 0.04, 0.02, 0.01), std::invalid_argument);
+
+  // Its holes read as its front surface (range minus radius on the axis).
+  EXPECT_GT(fillTargetAppleHoles(depth, intrinsics(), apple, 0.04), 0);
+  EXPECT_EQ(depth.at<std::uint16_t>(250, 320), 660);
+}
+
 }  // namespace
 }  // namespace coharvest::control
