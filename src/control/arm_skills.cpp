@@ -1685,9 +1685,9 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     cv::Mat filled = fillDepthHoles(f.depth_mm, 4);
     (void)fillTargetAppleHoles(filled, f.intrinsics, blue, radius);
     // The apple's own skin is what the path goes to, not an obstacle of its goal: with the goal
-    // 5 cm before a nominal 4 cm radius, a slightly larger apple or a centre a few millimetres
-    // deep put its skin inside the gripper square's clearance (54 of 61 requests over seeds
-    // 11-15 ended 'goal blocked for the gripper').
+    // 6 cm before a nominal 4 cm radius, a slightly larger apple or a centre a few millimetres
+    // deep put its skin inside the gripper square's 5 cm clearance (orchard_row seeds 11-15:
+    // 24 of 61 requests had candidates refused 'goal blocked for the gripper').
     (void)pushBackTargetApple(filled, f.intrinsics, blue, radius, kTargetSkinBandM, kTargetSkinGiveM);
     if (config_.connect.sky_depth_m > 0.0 && f.bgr.size() == filled.size()) {
       (void)markSkyFar(filled, f.bgr, config_.connect.sky_depth_m);
