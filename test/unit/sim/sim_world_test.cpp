@@ -409,10 +409,8 @@ TEST(SimWorld, ArmAgainstWoodIsACollision) {
   EXPECT_EQ(later.collision_count[0], static_cast<int>(later.collisions.size()));
 }
 
-/// Sweeps the Grasp arm's shoulder 0.3 rad round, the forearm (which lies radially, so that it
-/// moves square to its length) into a vertical twig (an explicit apple's, 0.12 m, held at the
-/// stem end) set across its path half-way; returns the shoulder's error after.
-double sweepIntoATwig(double wood_elastic_modulus_pa) {
+/// Where the middle of the Grasp arm's forearm passes half-way through panSweep().
+Eigen::Vector3d halfWayThroughTheSweep() {
   const SceneDescription probe = sceneWith({});
   const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(probe.grasp_arm.initial_q.data(), 6);
   const Eigen::Isometry3d& world_T_base = probe.grasp_arm.world_T_base;
@@ -420,22 +418,34 @@ double sweepIntoATwig(double wood_elastic_modulus_pa) {
       world_T_base * (0.5 * (ur5().pose(q, "forearm_link", "base").translation() +
                              ur5().pose(q, "wrist_1_link", "base").translation()));
   const Eigen::Vector3d shoulder_axis = world_T_base.linear().col(2);
-  const Eigen::Vector3d there =
-      world_T_base.translation() +
-      Eigen::AngleAxisd(0.15, shoulder_axis) * (forearm_middle - world_T_base.translation());
+  return world_T_base.translation() +
+         Eigen::AngleAxisd(0.15, shoulder_axis) * (forearm_middle - world_T_base.translation());
+}
+
+/// Pans the Grasp arm's shoulder 0.3 rad round and runs 2 s; returns the commanded pan.
+double panSweep(SimWorld& world) {
+  core::JointVector6 target = world.jointState(ArmRole::kGrasp).position;
+  target[0] += 0.3;
+  world.setJointTargets(ArmRole::kGrasp, target);
+  world.step(2.0);
+  return target[0];
+}
+
+/// Sweeps the Grasp arm's shoulder 0.3 rad round, the forearm (which lies radially, so that it
+/// moves square to its length) into a vertical twig (an explicit apple's, 0.12 m, held at the
+/// stem end) set across its path half-way; returns the shoulder's error after.
+double sweepIntoATwig(double wood_elastic_modulus_pa) {
+  const Eigen::Vector3d there = halfWayThroughTheSweep();
   // The twig's held (lower) end 6 cm below the forearm's axis; the apple hangs a stem below that.
   const Eigen::Vector3d twig_foot = there - Eigen::Vector3d(0, 0, 0.06);
   const Eigen::Vector3d apple = twig_foot - Eigen::Vector3d(0, 0, 0.04 + 0.025);
   SimWorldConfig config;
   config.wood_elastic_modulus_pa = wood_elastic_modulus_pa;
   SimWorld world(sceneWith({apple}), ur5(), config, camera160());
-  core::JointVector6 target = world.jointState(ArmRole::kGrasp).position;
-  target[0] += 0.3;
-  world.setJointTargets(ArmRole::kGrasp, target);
-  world.step(2.0);
+  const double pan = panSweep(world);
   const GroundTruth truth = world.groundTruth();
   EXPECT_GE(truth.collision_count[0], 1) << "the sweep never touched the twig";
-  return std::abs(world.jointState(ArmRole::kGrasp).position[0] - target[0]);
+  return std::abs(world.jointState(ArmRole::kGrasp).position[0] - pan);
 }
 
 TEST(SimWorld, ATwigPushedByTheArmGivesWayAsItsWoodBendsWoodThatDoesNotBendStopsTheArm) {
@@ -448,20 +458,8 @@ TEST(SimWorld, ATwigPushedByTheArmGivesWayAsItsWoodBendsWoodThatDoesNotBendStops
 
 TEST(SimWorld, AnAppleKnockedOffByAnArmNamesTheLinkThatHitIt) {
   // An apple hanging in the forearm's way as the shoulder pans 0.3 rad round.
-  const SceneDescription probe = sceneWith({});
-  const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(probe.grasp_arm.initial_q.data(), 6);
-  const Eigen::Isometry3d& world_T_base = probe.grasp_arm.world_T_base;
-  const Eigen::Vector3d forearm_middle =
-      world_T_base * (0.5 * (ur5().pose(q, "forearm_link", "base").translation() +
-                             ur5().pose(q, "wrist_1_link", "base").translation()));
-  const Eigen::Vector3d shoulder_axis = world_T_base.linear().col(2);
-  const Eigen::Vector3d apple = world_T_base.translation() +
-                                Eigen::AngleAxisd(0.15, shoulder_axis) * (forearm_middle - world_T_base.translation());
-  SimWorld world(sceneWith({apple}), ur5(), SimWorldConfig{}, camera160());
-  core::JointVector6 target = world.jointState(ArmRole::kGrasp).position;
-  target[0] += 0.3;
-  world.setJointTargets(ArmRole::kGrasp, target);
-  world.step(2.0);
+  SimWorld world(sceneWith({halfWayThroughTheSweep()}), ur5(), SimWorldConfig{}, camera160());
+  (void)panSweep(world);
   const std::vector<AppleLossEvent> losses = world.appleLossesSince(0);
   ASSERT_EQ(losses.size(), 1U);
   EXPECT_EQ(losses[0].what, "knocked off its stem");
