@@ -31,14 +31,14 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// Two configurations at one place this close in every joint are one look.
+constexpr double kSameLookRad = 0.05;
 /// In a connect frame, pixels on the lone blue apple's disc up to this far in front of its
 /// nominal front surface are its own skin (a larger apple than nominal, a leaf lying on it) ...
 constexpr double kTargetSkinBandM = 0.02;
 /// ... and count this far behind that surface: the gripper square at the goal then clears it,
 /// a path state deeper than the goal does not.
 constexpr double kTargetSkinGiveM = 0.01;
-/// Two configurations at one place this close in every joint are one look.
-constexpr double kSameLookRad = 0.05;
 /// The roll about the view axis is free for a look: the turns of the wrist tried, as it is first.
 constexpr std::array<double, 4> kToolRolls{0.0, kPi / 2.0, -kPi / 2.0, kPi};
 
