@@ -1,7 +1,9 @@
 #include "coharvest/coordination/harvest_fsm.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 
 namespace coharvest::coordination {
@@ -293,6 +295,10 @@ void CoordinatorConfig::validate() const {
   notNegative(max_arm_state_retries, "max_arm_state_retries");
   notNegative(max_recovery_scans, "max_recovery_scans");
   notNegative(max_held_returns, "max_held_returns");
+  if (!(connect_retry_nearer_m >= 0.0) || !std::isfinite(connect_retry_nearer_m)) {
+    throw std::invalid_argument("CoordinatorConfig.connect_retry_nearer_m is " + std::to_string(connect_retry_nearer_m) +
+                                "; it must be 0 (never ask again) or a positive distance in m");
+  }
   for (std::size_t i = 0; i < command_timeout_s.size(); ++i) {
     if (!(command_timeout_s[i] > 0.0) || !std::isfinite(command_timeout_s[i])) {
       throw std::invalid_argument("CoordinatorConfig.command_timeout_s[" +
@@ -351,14 +357,25 @@ std::vector<CommandRequest> HarvestCoordinator::onCommandResult(ArmRole arm, std
   const ArmEvent event = report.succeeded ? E::kCommandSucceeded : E::kCommandFailed;
   if (arm == ArmRole::kGrasp) {
     dispatchGrasp(event, &report, now_s, out);
+    // Its moves add green nodes, which may bring a blue node given up on back within reach.
+    wakeSearchArm(now_s, out);
   } else {
     dispatchSearch(event, &report, now_s, out);
   }
   return out;
 }
 
-void HarvestCoordinator::onGraspArmMoved(const Eigen::Vector3d& location_world, double now_s) {
-  (void)journal_.graspArmMoved(location_world, now_s);
+std::vector<CommandRequest> HarvestCoordinator::onGraspArmMoved(const Eigen::Vector3d& location_world, double now_s) {
+  std::vector<CommandRequest> out;
+  const planning::GraspArmMoveResult moved = journal_.graspArmMoved(location_world, now_s);
+  if (moved.created) wakeSearchArm(now_s, out);
+  return out;
+}
+
+void HarvestCoordinator::wakeSearchArm(double now_s, std::vector<CommandRequest>& out) {
+  if (search_state_ == S::kWaitingForWork && chooseLoneBlue().has_value()) {
+    dispatchSearch(E::kGraphChanged, nullptr, now_s, out);
+  }
 }
 
 std::vector<CommandRequest> HarvestCoordinator::onObservation(const planning::AppleObservation& observation,
@@ -740,6 +757,11 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
         return;
       }
       connect_target_ = *blue;
+      connect_nearest_m_ = nearestGreenM(*blue);
+      if (journal_.progress().unconnected.count(*blue) > 0) {
+        // Asked again because a green node came nearer: one more attempt.
+        connect_failures_[*blue] = config_.max_connect_attempts - 1;
+      }
       request.kind = CommandKind::kConnectBlueNode;
       request.target = *blue;
       request.target_location = graph.node(*blue).location;
@@ -752,8 +774,12 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
     }
     case Action::kCountConnectFailure:
       if (connect_target_ != kNoNode && ++connect_failures_[connect_target_] >= config_.max_connect_attempts) {
-        unconnectable_[connect_target_] = true;
-        journal_.appleAbandoned(connect_target_, "the Search arm found no free path to it", now_s);
+        unconnected_nearest_m_[connect_target_] = connect_nearest_m_;
+        std::ostringstream why;
+        why.precision(2);
+        why << std::fixed << "the Search arm found no free path to it (the nearest green node was " << connect_nearest_m_
+            << " m away)";
+        journal_.blueUnconnected(connect_target_, why.str(), now_s);
       }
       connect_target_ = kNoNode;
       return;
@@ -827,8 +853,15 @@ std::optional<NodeId> HarvestCoordinator::chooseLoneBlue() const {
   std::optional<NodeId> best;
   double best_distance = std::numeric_limits<double>::infinity();
   for (const NodeId blue : graph.loneNodes()) {
-    if (unconnectable_.count(blue) > 0 || progress.abandoned.count(blue) > 0) {
+    if (progress.abandoned.count(blue) > 0) {
       continue;
+    }
+    if (progress.unconnected.count(blue) > 0) {
+      const auto last = unconnected_nearest_m_.find(blue);
+      if (!(config_.connect_retry_nearer_m > 0.0) || last == unconnected_nearest_m_.end() ||
+          nearestGreenM(blue) > last->second - config_.connect_retry_nearer_m) {
+        continue;
+      }
     }
     // The one nearest the Grasp arm first: its path is the shortest to add and to travel.
     const double distance =
@@ -839,6 +872,15 @@ std::optional<NodeId> HarvestCoordinator::chooseLoneBlue() const {
     }
   }
   return best;
+}
+
+double HarvestCoordinator::nearestGreenM(NodeId node) const {
+  const planning::AppleGraph& graph = journal_.graph();
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const NodeId green : graph.graspArmSubgraph().green) {
+    nearest = std::min(nearest, (graph.node(green).location - graph.node(node).location).norm());
+  }
+  return nearest;
 }
 
 void HarvestCoordinator::notifyGraphChanged(double now_s, std::vector<CommandRequest>& out) {

@@ -192,6 +192,7 @@ void HarvestJournal::apply(const JournalRecord& record) {
       throw std::invalid_argument("a path recorded as connected is now rejected: " + result.reason);
     }
     progress_.connected_by_path.insert(target);
+    progress_.unconnected.erase(target);
     progress_.last_time_s = time_s;
   } else if (kind == "picked") {
     const NodeId apple = fields.id();
@@ -205,6 +206,11 @@ void HarvestJournal::apply(const JournalRecord& record) {
     progress_.last_time_s = fields.number();
     (void)graph_.node(apple);
     progress_.abandoned[apple] = fields.rest();
+  } else if (kind == "unconnected") {
+    const NodeId apple = fields.id();
+    progress_.last_time_s = fields.number();
+    (void)graph_.node(apple);
+    progress_.unconnected[apple] = fields.rest();
   } else if (kind == "cmd") {
     const std::uint64_t id = fields.unsignedInteger();
     const ArmRole role = parseRole(fields.word());
@@ -294,6 +300,7 @@ planning::ProposalResult HarvestJournal::connectProposedPath(NodeId from, NodeId
     }
     record(payload);
     progress_.connected_by_path.insert(target);
+    progress_.unconnected.erase(target);
     progress_.last_time_s = time_s;
   }
   return result;
@@ -342,6 +349,18 @@ std::uint64_t HarvestJournal::commandIssued(ArmRole arm, const std::string& kind
   progress_.last_time_s = time_s;
   noteGraspTarget(progress_, arm, oneWord(kind), target);
   return id;
+}
+
+void HarvestJournal::blueUnconnected(NodeId apple, const std::string& reason, double time_s) {
+  (void)graph_.node(apple);
+  std::string payload = "unconnected";
+  appendId(payload, apple);
+  appendNumber(payload, time_s);
+  payload += ' ';
+  payload += oneLine(reason);
+  record(payload);
+  progress_.unconnected[apple] = oneLine(reason);
+  progress_.last_time_s = time_s;
 }
 
 void HarvestJournal::fsmState(ArmRole arm, const std::string& state, double time_s) {

@@ -149,7 +149,13 @@ struct CommandReport {
 struct CoordinatorConfig {
   int max_scan_attempts = 2;     ///< per scan, before going on with what is known
   int max_pick_attempts = 2;     ///< per apple, before it is abandoned
-  int max_connect_attempts = 2;  ///< per blue node, before the Search arm gives up on it
+  int max_connect_attempts = 2;  ///< per blue node, before the Search arm gives up on it for now
+  /// A blue node the Search arm gave up on is asked for again, once, whenever the Grasp arm's
+  /// subgraph has a green node this much nearer to it (m) than when it was last asked for; 0: never.
+  /// The first requests go out against the scan grid's green nodes, mostly too far from the
+  /// apple for one image (Heuristic Positioning fits two nodes about 0.7 m apart at its 0.75 m
+  /// stand-off): orchard_row seed 12 gave up on six blue nodes 8 s into the run.
+  double connect_retry_nearer_m = 0.1;
   /// Rescans (scans with the work run out) per arm, each only while the previous one found a
   /// new apple; 0 turns them off.
   int max_rescan_rounds = 2;
@@ -190,8 +196,10 @@ class HarvestCoordinator {
   [[nodiscard]] std::vector<CommandRequest> start(const Eigen::Vector3d& grasp_arm_location, double now_s,
                                                   bool grasp_arm_holding = false);
   /// The Grasp arm reached a viewpoint or waypoint (a free move, checked by its planner): a
-  /// green node. Arms report this as they go, before the observations made there.
-  void onGraspArmMoved(const Eigen::Vector3d& location_world, double now_s);
+  /// green node. Arms report this as they go, before the observations made there. A new green
+  /// node can bring a blue node the Search arm gave up on back within reach (see
+  /// CoordinatorConfig::connect_retry_nearer_m): the path request then goes out.
+  [[nodiscard]] std::vector<CommandRequest> onGraspArmMoved(const Eigen::Vector3d& location_world, double now_s);
   /// An arm ended command `command_id`. Reports for commands that are no longer active
   /// (stale, or after a timeout) are ignored.
   [[nodiscard]] std::vector<CommandRequest> onCommandResult(ArmRole arm, std::uint64_t command_id,
@@ -282,7 +290,11 @@ class HarvestCoordinator {
   /// Cheapest pickable target by Dijkstra path length from the Grasp arm's node.
   [[nodiscard]] std::optional<planning::GraphPath> chooseTarget() const;
   [[nodiscard]] std::optional<planning::NodeId> chooseLoneBlue() const;
+  /// Distance (m) from `node` to the nearest green node of the Grasp arm's subgraph (infinity: none).
+  [[nodiscard]] double nearestGreenM(planning::NodeId node) const;
   void notifyGraphChanged(double now_s, std::vector<CommandRequest>& out);
+  /// A waiting Search arm is sent the path request that new green nodes made possible.
+  void wakeSearchArm(double now_s, std::vector<CommandRequest>& out);
 
   HarvestJournal& journal_;
   CoordinatorConfig config_;
@@ -297,7 +309,10 @@ class HarvestCoordinator {
   bool grasp_arm_holding_ = false;
   std::map<planning::NodeId, int> pick_failures_;
   std::map<planning::NodeId, int> connect_failures_;
-  std::map<planning::NodeId, bool> unconnectable_;
+  /// Per blue node given up on (HarvestProgress::unconnected): its nearest green node's distance
+  /// when it was last asked for (m). Not journalled: after a restart such nodes are not asked again.
+  std::map<planning::NodeId, double> unconnected_nearest_m_;
+  double connect_nearest_m_ = 0.0;  ///< the same for connect_target_, when its request went out
   /// Graph legs (node pairs, lower id first) a MOVE_ALONG was blocked on: the arm met wood no
   /// camera had mapped there, and would meet it again (orchard_row seed 14: two short legs blocked
   /// 15 times in 90 s, 38 collisions in the run, no pick). Targets whose path takes one are not chosen.

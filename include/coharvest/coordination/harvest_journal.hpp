@@ -24,6 +24,11 @@ enum class ArmRole : std::uint8_t { kGrasp, kSearch };
 struct HarvestProgress {
   std::set<planning::NodeId> picked;                  ///< apple nodes whose apple is in the bin
   std::map<planning::NodeId, std::string> abandoned;  ///< apple node -> why it cannot be picked
+  /// Blue node -> why the Search arm found no path to it. Not a verdict on the apple: the Grasp
+  /// arm may still register it (red) and pick it, and a later path request may connect it
+  /// (orchard_row seed 12: five blue nodes given up 8 s into the run, against the scan grid's
+  /// far green nodes, later turned red and were never tried while this counted as abandoned).
+  std::map<planning::NodeId, std::string> unconnected;
   std::uint64_t last_command_id = 0;                  ///< command ids are never reused
   std::map<ArmRole, std::string> fsm_state;           ///< last recorded state per arm
   /// Target of the Grasp arm's latest approach_and_grasp command: the apple in its cup when it
@@ -71,6 +76,8 @@ class HarvestJournal {
   void applePicked(planning::NodeId apple, double time_s);
   /// Gives up on an apple (e.g. every approach failed); `reason` is kept for the report.
   void appleAbandoned(planning::NodeId apple, const std::string& reason, double time_s);
+  /// The Search arm gave up connecting the blue node `apple` for now; `reason` is kept for the report.
+  void blueUnconnected(planning::NodeId apple, const std::string& reason, double time_s);
   /// Reserves the next command id for `arm` and records it; returns it.
   std::uint64_t commandIssued(ArmRole arm, const std::string& kind, planning::NodeId target, double time_s);
   void fsmState(ArmRole arm, const std::string& state, double time_s);

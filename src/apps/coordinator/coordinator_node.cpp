@@ -428,7 +428,7 @@ void CoordinatorNode::onObservations(const m::AppleObservations& message, double
   }
   if (grasp) {
     // The viewpoint is a green node; the apples seen there hang from it, so it comes first.
-    guarded("grasp arm viewpoint", [&] { coordinator_.onGraspArmMoved(fromPoint(message.viewpoint_position()), now_s); });
+    guarded("grasp arm viewpoint", [&] { send(coordinator_.onGraspArmMoved(fromPoint(message.viewpoint_position()), now_s), now_s); });
   }
   for (const planning::AppleObservation& observation : toObservations(message, now_s)) {
     ++counters_.observations;

@@ -1,6 +1,7 @@
 // coharvest_coordinator: the process around the pure HarvestCoordinator. It holds the graph and
 // the journal, drives both arms over DDS, watches their heartbeats and the e-stop, publishes
 // the graph and FSM state, and exits 0 when the harvest is finished (or on SIGINT/SIGTERM).
+#include <algorithm>
 #include <csignal>
 #include <chrono>
 #include <filesystem>
@@ -177,6 +178,13 @@ void writeReport(const std::filesystem::path& dir, const c::HarvestJournal& jour
   nlohmann::ordered_json abandoned = nlohmann::ordered_json::object();
   for (const auto& [id, reason] : journal.progress().abandoned) abandoned[std::to_string(id)] = reason;
   summary["abandoned_nodes"] = abandoned;
+  // Blue nodes the Search arm found no path to and that are still lone: nobody tried to pick them.
+  nlohmann::ordered_json unconnected = nlohmann::ordered_json::object();
+  const std::vector<coharvest::planning::NodeId> lone = journal.graph().loneNodes();
+  for (const auto& [id, reason] : journal.progress().unconnected) {
+    if (std::find(lone.begin(), lone.end(), id) != lone.end()) unconnected[std::to_string(id)] = reason;
+  }
+  summary["unconnected_blue_nodes"] = unconnected;
   // Picked after the Search arm's In-Image RRT-Connect path connected them (seed paper's B).
   int via_search_path = 0;
   for (const coharvest::planning::NodeId id : journal.progress().picked) {
@@ -341,7 +349,8 @@ int run(const Options& options) {
   }
   const c::HarvestProgress& progress = journal.progress();
   log("exit (" + exit_reason + "): " + std::to_string(progress.picked.size()) + " apple(s) picked, " +
-      std::to_string(progress.abandoned.size()) + " abandoned, " + std::to_string(journal.graph().nodeCount()) +
+      std::to_string(progress.abandoned.size()) + " abandoned, " + std::to_string(progress.unconnected.size()) +
+      " blue node(s) the Search arm found no path to, " + std::to_string(journal.graph().nodeCount()) +
       " node(s), " + std::to_string(node.counters().commands_sent) + " command(s) sent; grasp " +
       std::string(c::toString(node.coordinator().graspState())) + ", search " +
       std::string(c::toString(node.coordinator().searchState())));

@@ -375,10 +375,10 @@ TEST_F(HarvestFsmTest, ASearchArmFailureOfItsOwnStateDoesNotCountAgainstTheBlueN
   answer(ArmRole::kSearch, ok());
   ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting);
   answer(ArmRole::kSearch, failedAsTheArmSays("internal error: camera pose unknown"));
-  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U);
+  EXPECT_EQ(journal_->progress().unconnected.count(2), 0U);
   ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting) << "retried";
   answer(ArmRole::kSearch, failed("no path in image"));
-  EXPECT_EQ(journal_->progress().abandoned.count(2), 1U);
+  EXPECT_EQ(journal_->progress().unconnected.count(2), 1U);
 }
 
 TEST_F(HarvestFsmTest, GraspArmWaitsWhileTheSearchArmStillWorks) {
@@ -702,8 +702,77 @@ TEST_F(HarvestFsmTest, ABlueNodeWithoutAFreePathIsGivenUp) {
   ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting) << "second attempt";
   // Claims success but no accepted proposal arrived: still a failure.
   answer(ArmRole::kSearch, ok());
-  EXPECT_EQ(journal_->progress().abandoned.count(2), 1U);
+  ASSERT_EQ(journal_->progress().unconnected.count(2), 1U);
+  EXPECT_THAT(journal_->progress().unconnected.at(2),
+              ::testing::HasSubstr("no free path to it (the nearest green node was 0.28 m away)"));
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U) << "the Search arm's verdict is not the apple's";
   EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+}
+
+TEST_F(HarvestFsmTest, ABlueNodeWithoutAPathIsPickedOnceTheGraspArmRegistersIt) {
+  startAndScan();
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  ASSERT_EQ(journal_->progress().unconnected.count(2), 1U);
+  // On its way to A the Grasp arm sees B too: B is red now, and its own target.
+  observe(ObservingArm::kGraspArm, kAppleB);
+  ASSERT_EQ(journal_->graph().node(2).colour, NodeColour::kRed);
+  answer(ArmRole::kGrasp, ok());  // scan
+  answer(ArmRole::kGrasp, ok());  // move along to A
+  ASSERT_EQ(coordinator_->currentTarget(), 1U);
+  pickCurrentTarget();
+  EXPECT_EQ(coordinator_->currentTarget(), 2U);
+  EXPECT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kMoveAlong);
+}
+
+TEST_F(HarvestFsmTest, ABlueNodeGivenUpOnIsAskedForAgainWhenAGreenNodeComesNearer) {
+  startAndScan();
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  ASSERT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  const auto connects = [&] {
+    return std::count_if(arms_.search.begin(), arms_.search.end(),
+                         [](const CommandRequest& c) { return c.kind == CommandKind::kConnectBlueNode; });
+  };
+  ASSERT_EQ(connects(), 2);
+  // B stood 0.28 m from the only green node. A new one 0.05 m nearer is not enough ...
+  const Eigen::Vector3d toward_b = (kAppleB - kGraspHome).normalized();
+  arms_.receive(coordinator_->onGraspArmMoved(kGraspHome + 0.05 * toward_b, now_ += 1.0));
+  EXPECT_EQ(connects(), 2);
+  EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  // ... one 0.15 m nearer is: the request goes out once more, naming the new green node.
+  arms_.receive(coordinator_->onGraspArmMoved(kGraspHome + 0.15 * toward_b, now_ += 1.0));
+  ASSERT_EQ(connects(), 3);
+  ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting);
+  const CommandRequest again = arms_.lastFor(ArmRole::kSearch);
+  EXPECT_EQ(again.target, 2U);
+  EXPECT_EQ(again.goal_nodes.size(), 3U);
+  // One attempt per nearer green node: a failure gives it up again at once.
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  EXPECT_THAT(journal_->progress().unconnected.at(2), ::testing::HasSubstr("was 0.13 m away"));
+  // It connects on a later try: no longer given up on.
+  arms_.receive(coordinator_->onGraspArmMoved(kGraspHome + 0.27 * toward_b, now_ += 1.0));
+  ASSERT_EQ(coordinator_->searchState(), SearchState::kConnecting);
+  arms_.receive(coordinator_->onPathProposal(3, 2, {kAppleB - 0.05 * toward_b}, now_ += 1.0));
+  EXPECT_EQ(journal_->progress().unconnected.count(2), 0U);
+}
+
+TEST_F(HarvestFsmTest, ABlueNodeGivenUpOnIsNotAskedForAgainWhenRetriesAreOff) {
+  CoordinatorConfig config;
+  config.connect_retry_nearer_m = 0.0;
+  open(config);
+  startAndScan();
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  answer(ArmRole::kSearch, failed("no viewpoint"));
+  arms_.receive(coordinator_->onGraspArmMoved(kAppleB + Eigen::Vector3d(0.0, -0.05, 0.0), now_ += 1.0));
+  EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  config.connect_retry_nearer_m = -0.1;
+  EXPECT_THAT([&] { config.validate(); }, ::testing::ThrowsMessage<std::invalid_argument>(
+                                              ::testing::HasSubstr("CoordinatorConfig.connect_retry_nearer_m")));
 }
 
 TEST_F(HarvestFsmTest, EveryStateHasAWayOut) {

@@ -33,6 +33,10 @@ std::string describe(const HarvestJournal& journal) {
   for (const auto& [id, reason] : progress.abandoned) {
     out << " " << id << ":" << reason;
   }
+  out << "\nunconnected";
+  for (const auto& [id, reason] : progress.unconnected) {
+    out << " " << id << ":" << reason;
+  }
   out << "\nconnected_by_path";
   for (const NodeId id : progress.connected_by_path) {
     out << " " << id;
@@ -72,6 +76,8 @@ std::vector<std::function<void(HarvestJournal&)>> scriptedRun() {
       [](HarvestJournal& j) { (void)j.observe(observation(ObservingArm::kGraspArm, 0.101, 0.602, 0.598, 0.076, 2.6)); },
       [](HarvestJournal& j) { j.verifiedEmpty(1, kNoNode, 3.0); },
       [](HarvestJournal& j) { j.applePicked(1, 4.0); },
+      // B's first path request failed; a later one connects it (and so forgets the failure).
+      [](HarvestJournal& j) { j.blueUnconnected(2, "no path in image", 4.2); },
       [](HarvestJournal& j) {
         const planning::ProposalResult result =
             j.connectProposedPath(3, 2, {{-0.10, 0.50, 0.50}, {-0.18, 0.52, 0.50}}, 4.5);
@@ -111,13 +117,27 @@ TEST_F(HarvestJournalTest, RestartRebuildsExactlyTheSameState) {
   }
   const HarvestJournal reopened(path_, workspace(), {}, false);
   EXPECT_EQ(describe(reopened), before);
-  EXPECT_EQ(reopened.recovery().records_replayed, 13U);
+  EXPECT_EQ(reopened.recovery().records_replayed, 14U);
   EXPECT_TRUE(reopened.recovery().tail_problem.empty());
   EXPECT_EQ(reopened.progress().last_command_id, 2U);
   EXPECT_EQ(reopened.progress().abandoned.at(2), "approach failed 3 times stem in the way");
   EXPECT_EQ(reopened.progress().fsm_state.at(ArmRole::kSearch), "planning");
   // B (node 2) was connected by the Search arm's path; the restart must still know it.
   EXPECT_EQ(reopened.progress().connected_by_path, std::set<NodeId>{2});
+  EXPECT_TRUE(reopened.progress().unconnected.empty()) << "the path connected B after its failed request";
+}
+
+TEST_F(HarvestJournalTest, ABlueNodeWithoutAPathIsRememberedApartFromTheAbandonedApples) {
+  {
+    HarvestJournal journal(path_, workspace(), {}, false);
+    (void)journal.graspArmMoved({0.0, 0.40, 0.50}, 1.0);
+    (void)journal.observe(observation(planning::ObservingArm::kSearchArm, -0.20, 0.60, 0.50, 0.080, 1.7));
+    journal.blueUnconnected(1, "no viewpoint\nsees both", 2.0);
+  }
+  const HarvestJournal reopened(path_, workspace(), {}, false);
+  EXPECT_EQ(reopened.progress().unconnected.at(1), "no viewpoint sees both");
+  EXPECT_TRUE(reopened.progress().abandoned.empty());
+  EXPECT_DOUBLE_EQ(reopened.progress().last_time_s, 2.0);
 }
 
 TEST_F(HarvestJournalTest, RecoversAConsistentStateWhereverTheCrashCut) {
