@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <sstream>
@@ -208,6 +209,8 @@ PositioningResult HeuristicPositioning::rank(const Eigen::Vector3d& blue_world,
               return std::clamp(1.0 - outside / config_.distance_falloff_m, 0.0, 1.0);
             };
             const double distance = std::min(inRange((blue_world - camera).norm()), inRange((green - camera).norm()));
+            const bool preferred = (blue_world - camera).norm() <= config_.preferred_max_distance_m &&
+                                   (green - camera).norm() <= config_.preferred_max_distance_m;
             const double perpendicular = 1.0 - std::abs(view.dot(along));
             const double motion = std::exp(-(*joints - search_arm_current).norm() / std::numbers::pi);
             const double weights = config_.weight_centre + config_.weight_distance + config_.weight_perpendicular +
@@ -216,6 +219,7 @@ PositioningResult HeuristicPositioning::rank(const Eigen::Vector3d& blue_world,
             candidate.world_T_camera = world_T_camera;
             candidate.search_arm_joints = *joints;
             candidate.green_index = gi;
+            candidate.preferred_distance = preferred;
             candidate.score = (config_.weight_centre * centre + config_.weight_distance * distance +
                                config_.weight_perpendicular * perpendicular + config_.weight_motion * motion) /
                               weights;
@@ -229,15 +233,25 @@ PositioningResult HeuristicPositioning::rank(const Eigen::Vector3d& blue_world,
       }
     }
   }
-  // Stable, so equal scores keep the generation order and the answer is reproducible.
+  // Views from within the preferred distances first: from further back the nodes sit nearer
+  // the image centre and would outscore them, but they are smaller and their depth coarser.
+  // Stable, so equal keys keep the generation order and the answer is reproducible.
   std::stable_sort(result.candidates.begin(), result.candidates.end(),
-                   [](const PositioningCandidate& a, const PositioningCandidate& b) { return a.score > b.score; });
+                   [](const PositioningCandidate& a, const PositioningCandidate& b) {
+                     if (a.preferred_distance != b.preferred_distance) return a.preferred_distance;
+                     return a.score > b.score;
+                   });
   if (result.candidates.size() > config_.max_candidates) result.candidates.resize(config_.max_candidates);
   if (result.candidates.empty()) {
     std::ostringstream out;
     out << "no camera pose sees both nodes and is reachable: of " << result.considered << " candidates, "
         << result.not_visible << " do not see both nodes in the image and depth range, " << result.occluded
         << " have a blocked sight line, " << result.unreachable << " are out of the Search arm's reach";
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector3d& green : green_world) nearest = std::min(nearest, (green - blue_world).norm());
+    out.precision(2);
+    out << std::fixed << " (the nearest of the " << green_world.size() << " green nodes is " << nearest
+        << " m from the blue one)";
     result.reason = out.str();
   }
   return result;

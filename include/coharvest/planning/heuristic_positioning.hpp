@@ -31,7 +31,11 @@ struct HeuristicPositioningConfig {
   double node_radius_m = 0.04;  ///< an apple's radius, roughly (m)
   /// Candidate camera positions: stand-off distances (m) from the midpoint of the two nodes,
   /// viewing directions around the segment between them, and tilts off the perpendicular.
-  std::vector<double> standoffs_m = {0.45, 0.6, 0.75};
+  /// The Search arm stands back from the tree (orchard_row: 1.56 m from the trunk), so views
+  /// from 0.75 m or nearer put its camera at the edge of its reach: with the final graph of an
+  /// orchard_row seed-12 run, 5 of its 11 apples had no reachable view of them and a green node
+  /// with {0.45, 0.6, 0.75} (high apples above all), none without one with 0.9 and 1.05 added.
+  std::vector<double> standoffs_m = {0.45, 0.6, 0.75, 0.9, 1.05};
   int roll_steps = 16;                       ///< directions around the segment (full turn)
   std::vector<double> tilts_rad = {0.0, 0.35, -0.35};
   /// Weights of the ranking terms (centring, distance, perpendicular view, joint motion).
@@ -50,7 +54,9 @@ struct PositioningCandidate {
   Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();  ///< camera_color_optical_frame
   core::JointVector6 search_arm_joints = core::JointVector6::Zero();
   std::size_t green_index = 0;  ///< into the green nodes passed in
-  double score = 0.0;           ///< in [0, 1], higher first
+  double score = 0.0;           ///< in [0, 1], higher first among those alike in preferred_distance
+  /// Both nodes within preferred_max_distance_m of the camera: ranked before every view that is not.
+  bool preferred_distance = false;
   Eigen::Vector2d blue_pixel = Eigen::Vector2d::Zero();
   Eigen::Vector2d green_pixel = Eigen::Vector2d::Zero();
   double blue_depth_m = 0.0;
@@ -75,7 +81,8 @@ struct PositioningResult {
 /// each must see both nodes inside the image and the depth range, with clear sight lines past
 /// the known obstacles, and be reachable (IK within the joint limits for the camera frame,
 /// collision-free when a checker is given). They are ranked by nodes near the image centre,
-/// distances in the preferred range, a perpendicular view and little joint motion.
+/// distances in the preferred range, a perpendicular view and little joint motion; views with
+/// a node beyond preferred_max_distance_m come after all the others.
 class HeuristicPositioning {
  public:
   /// `world_T_root`: where the Search arm's root link stands. Throws InputError when the

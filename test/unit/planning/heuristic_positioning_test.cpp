@@ -48,8 +48,15 @@ TEST_F(HeuristicPositioningTest, CandidatesSeeBothNodesAndAreReachable) {
   for (std::size_t i = 0; i < result.candidates.size(); ++i) {
     const PositioningCandidate& c = result.candidates[i];
     if (i > 0) {
-      EXPECT_GE(result.candidates[i - 1].score, c.score);
+      const PositioningCandidate& before = result.candidates[i - 1];
+      EXPECT_GE(before.preferred_distance, c.preferred_distance) << i;
+      if (before.preferred_distance == c.preferred_distance) {
+        EXPECT_GE(before.score, c.score) << i;
+      }
     }
+    const double farther = std::max((c.world_T_camera.translation() - blue_).norm(),
+                                    (c.world_T_camera.translation() - green_).norm());
+    EXPECT_EQ(c.preferred_distance, farther <= positioning.config().preferred_max_distance_m) << i;
     EXPECT_TRUE(inImage(c.world_T_camera, blue_)) << i;
     EXPECT_TRUE(inImage(c.world_T_camera, green_)) << i;
     EXPECT_TRUE(model_.withinLimits(c.search_arm_joints));
@@ -131,10 +138,41 @@ TEST_F(HeuristicPositioningTest, ArmCheckerAndReachFilterCandidates) {
       positioning.rank(Eigen::Vector3d(0.0, 4.0, 0.5), {Eigen::Vector3d(0.25, 4.0, 0.5)}, current_);
   EXPECT_TRUE(far.candidates.empty());
   EXPECT_THAT(far.reason, HasSubstr("no camera pose sees both nodes and is reachable"));
+  EXPECT_THAT(far.reason, HasSubstr("(the nearest of the 1 green nodes is 0.25 m from the blue one)"));
   EXPECT_GT(far.unreachable + far.not_visible, 0U);
 
   const PositioningResult none = positioning.rank(blue_, {}, current_);
   EXPECT_THAT(none.reason, HasSubstr("no green node"));
+}
+
+TEST_F(HeuristicPositioningTest, AnAppleHighInTheTreeIsSeenFromFurtherBack) {
+  // orchard_row's Search arm (its controller Base frame 1.56 m in front of the trunk, 1 m up)
+  // and an apple 1.84 m high with the green node nearest it 0.28 m away (a seed-12 run).
+  Eigen::Isometry3d world_T_base = Eigen::Isometry3d::Identity();
+  world_T_base.translation() = Eigen::Vector3d(-1.56, 0.36, 1.0);
+  const Eigen::Isometry3d world_T_root =
+      world_T_base * model_.pose(Eigen::VectorXd::Zero(model_.dof()), 0, model_.linkIndex("base"));
+  core::JointVector6 home;
+  home << 1.766, -1.518, 1.539, -3.163, -0.195, 1.571;
+  const ArmCollisionChecker checker(model_, world_T_root, {});
+  const Eigen::Vector3d blue(0.11, -0.33, 1.84);
+  const Eigen::Vector3d green(0.165, -0.07, 1.74);
+  HeuristicPositioningConfig near_only;
+  near_only.standoffs_m = {0.45, 0.6, 0.75};
+  const PositioningResult near =
+      HeuristicPositioning(model_, world_T_root, intrinsics_, near_only).rank(blue, {green}, home, {}, &checker);
+  EXPECT_TRUE(near.candidates.empty()) << "the camera cannot get that near the apple";
+  EXPECT_EQ(near.unreachable, near.considered);
+  const PositioningResult result =
+      HeuristicPositioning(model_, world_T_root, intrinsics_).rank(blue, {green}, home, {}, &checker);
+  ASSERT_FALSE(result.candidates.empty()) << result.reason;
+  for (const PositioningCandidate& c : result.candidates) {
+    EXPECT_GT((c.world_T_camera.translation() - 0.5 * (blue + green)).norm(), 0.8);
+    EXPECT_FALSE(c.preferred_distance);
+    EXPECT_EQ(checker.check(c.search_arm_joints), StateValidity::kValid);
+    EXPECT_TRUE(inImage(c.world_T_camera, blue));
+    EXPECT_TRUE(inImage(c.world_T_camera, green));
+  }
 }
 
 TEST_F(HeuristicPositioningTest, PicksAGreenNodeItCanSeeWithTheBlueOne) {
