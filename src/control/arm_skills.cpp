@@ -1463,6 +1463,20 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     // hangs a diameter beyond the cup, and folding where it was picked swept it through the
     // fruit and wood beside it (orchard_row at 767b3e9: seals gave way 0.5-0.65 s into the fold,
     // 150-390 N). The approach began at the node the arm comes back to.
+    if (wood_map_ && approach_began_ > 0 && approach_began_ <= trail.size()) {
+      // The links swept the approach's trail moments ago: what the map holds there is a branch
+      // that gave way or a misreading. Left in, it refused the way out a few per cent along it
+      // (orchard_row seeds 11-13: 6 of 36 PLACEs), and the detour to the bin planned from in the
+      // canopy dragged the unchecked apple through the branches (2 of those 6 lost it).
+      std::vector<Eigen::VectorXd> travelled(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1), trail.end());
+      travelled.emplace_back(currentJoints());
+      constexpr double kSweepStepRad = 0.02;  // ~2 cm at the cup, within woodCarveMargin()
+      const std::size_t carved = wood_map_->carveSweep(model_, world_T_root_, travelled, woodCarveMargin(), kSweepStepRad);
+      if (carved > 0) {
+        timings_ += (timings_.empty() ? "" : "; ") + std::string("cleared ") + std::to_string(carved) +
+                    " wood voxel(s) on the approach's way in";
+      }
+    }
     if (approach_began_ > 0 && approach_began_ <= trail.size()) {
       const core::JointVector6 node = trail[approach_began_ - 1];
       from_node = (node - currentJoints()).cwiseAbs().maxCoeff() < 1e-3;

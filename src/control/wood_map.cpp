@@ -171,23 +171,48 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
 
 std::size_t WoodMap::carveArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                               const Eigen::VectorXd& q, double margin_m) {
-  if (map_.empty()) return 0;
+  return carvePostures(model, world_T_root, {q}, margin_m);
+}
+
+std::size_t WoodMap::carveSweep(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                                const std::vector<Eigen::VectorXd>& path, double margin_m, double max_step_rad) {
+  if (!(max_step_rad > 0.0)) {
+    throw std::invalid_argument("WoodMap::carveSweep: max_step_rad = " + std::to_string(max_step_rad) + " must be > 0");
+  }
+  std::vector<Eigen::VectorXd> postures;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    if (i == 0) {
+      postures.push_back(path[0]);
+      continue;
+    }
+    const Eigen::VectorXd step = path[i] - path[i - 1];
+    const int samples = std::max(1, static_cast<int>(std::ceil(step.cwiseAbs().maxCoeff() / max_step_rad)));
+    for (int k = 1; k <= samples; ++k) postures.push_back(path[i - 1] + step * (static_cast<double>(k) / samples));
+  }
+  return carvePostures(model, world_T_root, postures, margin_m);
+}
+
+std::size_t WoodMap::carvePostures(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                                   const std::vector<Eigen::VectorXd>& postures, double margin_m) {
+  if (map_.empty() || postures.empty()) return 0;
   struct Placed {
     const core::CollisionShape* shape;
     Eigen::Isometry3d world_T_shape;
     double reach;  ///< bounding radius about the shape's origin, margin included
   };
   std::vector<Placed> placed;
-  const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
-  for (std::size_t i = 0; i < model.links().size(); ++i) {
-    for (const core::CollisionShape& shape : model.links()[i].collisions) {
-      double reach = 0.0;
-      switch (shape.type) {
-        case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
-        case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
-        case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
+  for (const Eigen::VectorXd& q : postures) {
+    const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+    for (std::size_t i = 0; i < model.links().size(); ++i) {
+      for (const core::CollisionShape& shape : model.links()[i].collisions) {
+        double reach = 0.0;
+        switch (shape.type) {
+          case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
+          case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
+          case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
+        }
+        placed.push_back({&shape, world_T_root * poses[i] * shape.origin, reach + margin_m});
       }
-      placed.push_back({&shape, world_T_root * poses[i] * shape.origin, reach + margin_m});
     }
   }
   const std::vector<Eigen::Vector3d> centres = map_.voxelCentres();

@@ -90,6 +90,11 @@ class WoodMap {
   /// Returns the number of voxels removed.
   std::size_t carveArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
                        double margin_m);
+  /// The same along a joint path the arm has travelled (straight segments between the given
+  /// postures), sampled no coarser than `max_step_rad` in any joint: the links swept it, so it
+  /// is not wood either. Throws std::invalid_argument unless max_step_rad > 0.
+  std::size_t carveSweep(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                         const std::vector<Eigen::VectorXd>& path, double margin_m, double max_step_rad);
 
   /// Appends the voxel centres, less those within config().target_clearance_m of
   /// `clear_around` (when given), to `obstacles` at the map's resolution (see
@@ -104,6 +109,9 @@ class WoodMap {
   [[nodiscard]] const planning::OccupancyMap& map() const { return map_; }
 
  private:
+  std::size_t carvePostures(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                            const std::vector<Eigen::VectorXd>& postures, double margin_m);
+
   WoodMapConfig config_;
   planning::OccupancyMap map_;
   std::uint64_t revision_ = 0;

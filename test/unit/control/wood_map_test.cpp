@@ -1,5 +1,7 @@
 #include "coharvest/control/wood_map.hpp"
 
+#include <functional>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -223,6 +225,49 @@ TEST(WoodMap, CarvingRemovesOnlyWhatTheArmOverlaps) {
   EXPECT_FALSE(map.occupied(on_root));
   EXPECT_TRUE(map.occupied(far));
   EXPECT_EQ(map.carveArm(model, world_T_root, q, 0.02), 0U);  // nothing left there
+}
+
+TEST(WoodMap, CarvingASweepRemovesWhatTheLinksPassedThroughOnTheWay) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  WoodMap map;
+  const SyntheticFrame f;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  // The bar runs along y at x = 0, 0.6 m deep; the arm's root stands on its upper end, the arm
+  // stretched out level just above the bar. Panned from pointing one way across the bar to the
+  // other, the arm lies along the bar half-way.
+  Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+  world_T_root.translation() = Eigen::Vector3d(0.0, 0.2, 0.53);
+  Eigen::VectorXd across(6), back_across(6), along(6);
+  across << 0.0, 0.0, 0.0, 0.0, 0.0, 0.0;
+  back_across << -3.1416, 0.0, 0.0, 0.0, 0.0, 0.0;
+  along << -1.5708, 0.0, 0.0, 0.0, 0.0, 0.0;
+  const auto carved = [&](const std::function<void(WoodMap&)>& carve) {
+    WoodMap copy = map;
+    carve(copy);
+    return copy;
+  };
+  const WoodMap ends = carved([&](WoodMap& m) {
+    (void)m.carveArm(model, world_T_root, across, 0.02);
+    (void)m.carveArm(model, world_T_root, back_across, 0.02);
+  });
+  const WoodMap middle = carved([&](WoodMap& m) { (void)m.carveArm(model, world_T_root, along, 0.02); });
+  WoodMap swept = map;
+  const std::size_t removed = swept.carveSweep(model, world_T_root, {across, back_across}, 0.02, 0.05);
+  EXPECT_EQ(swept.size(), map.size() - removed);
+  // Some of the bar only the arm half-way passed through: the sweep removes it, the ends do not.
+  std::size_t only_mid_way = 0;
+  for (const Eigen::Vector3d& v : map.map().voxelCentres()) {
+    if (!middle.occupied(v) && ends.occupied(v)) {
+      ++only_mid_way;
+      EXPECT_FALSE(swept.occupied(v)) << v.transpose();
+    }
+    if (!ends.occupied(v)) {
+      EXPECT_FALSE(swept.occupied(v)) << v.transpose();
+    }
+  }
+  EXPECT_GT(only_mid_way, 5U);
+  EXPECT_THAT([&] { (void)swept.carveSweep(model, world_T_root, {across, along}, 0.02, 0.0); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("max_step_rad = 0")));
 }
 
 TEST(WoodMap, BadInputIsRefusedNamingIt) {
