@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -9,6 +10,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -447,8 +449,14 @@ struct ArmNode::Impl {
   void runConnect(const control::ConnectTask& task) {
     const auto start = std::chrono::steady_clock::now();
     const double start_sim = driver.now();
-    log("path request " + std::to_string(task.id) + " for apple node " + std::to_string(task.apple_node_id) +
-        " started (" + std::to_string(task.green_ids.size()) + " green node(s))");
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector3d& g : task.green_positions) nearest = std::min(nearest, (g - task.apple_position).norm());
+    std::ostringstream where;
+    where << std::fixed << std::setprecision(3) << " at (" << task.apple_position.x() << ", " << task.apple_position.y()
+          << ", " << task.apple_position.z() << ") started (" << task.green_ids.size() << " green node(s)";
+    if (std::isfinite(nearest)) where << ", the nearest " << std::setprecision(2) << nearest << " m away";
+    where << ")";
+    log("path request " + std::to_string(task.id) + " for apple node " + std::to_string(task.apple_node_id) + where.str());
     setStatus(Status{m::ARM_STATE_EXECUTING, task.id, m::COMMAND_RESULT_RUNNING, "", false, std::nullopt});
     control::PathProposalResult proposal;
     control::SkillOutcome outcome;
