@@ -201,16 +201,11 @@ void HarvestJournal::apply(const JournalRecord& record) {
     (void)graph_.node(apple);
     progress_.picked.insert(apple);
     progress_.abandoned.erase(apple);
-  } else if (kind == "abandon") {
+  } else if (kind == "abandon" || kind == "unconnected") {
     const NodeId apple = fields.id();
     progress_.last_time_s = fields.number();
     (void)graph_.node(apple);
-    progress_.abandoned[apple] = fields.rest();
-  } else if (kind == "unconnected") {
-    const NodeId apple = fields.id();
-    progress_.last_time_s = fields.number();
-    (void)graph_.node(apple);
-    progress_.unconnected[apple] = fields.rest();
+    (kind == "abandon" ? progress_.abandoned : progress_.unconnected)[apple] = fields.rest();
   } else if (kind == "cmd") {
     const std::uint64_t id = fields.unsignedInteger();
     const ArmRole role = parseRole(fields.word());
@@ -323,15 +318,7 @@ void HarvestJournal::applePicked(NodeId apple, double time_s) {
 }
 
 void HarvestJournal::appleAbandoned(NodeId apple, const std::string& reason, double time_s) {
-  (void)graph_.node(apple);
-  std::string payload = "abandon";
-  appendId(payload, apple);
-  appendNumber(payload, time_s);
-  payload += ' ';
-  payload += oneLine(reason);
-  record(payload);
-  progress_.abandoned[apple] = oneLine(reason);
-  progress_.last_time_s = time_s;
+  recordReason("abandon", apple, reason, time_s, progress_.abandoned);
 }
 
 std::uint64_t HarvestJournal::commandIssued(ArmRole arm, const std::string& kind, NodeId target, double time_s) {
@@ -352,14 +339,19 @@ std::uint64_t HarvestJournal::commandIssued(ArmRole arm, const std::string& kind
 }
 
 void HarvestJournal::blueUnconnected(NodeId apple, const std::string& reason, double time_s) {
+  recordReason("unconnected", apple, reason, time_s, progress_.unconnected);
+}
+
+void HarvestJournal::recordReason(std::string_view kind, NodeId apple, const std::string& reason, double time_s,
+                                  std::map<NodeId, std::string>& reasons) {
   (void)graph_.node(apple);
-  std::string payload = "unconnected";
+  std::string payload(kind);
   appendId(payload, apple);
   appendNumber(payload, time_s);
   payload += ' ';
   payload += oneLine(reason);
   record(payload);
-  progress_.unconnected[apple] = oneLine(reason);
+  reasons[apple] = oneLine(reason);
   progress_.last_time_s = time_s;
 }
 

@@ -7,6 +7,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -85,6 +86,9 @@ class HarvestJournal {
  private:
   void apply(const JournalRecord& record);
   void record(const std::string& payload);
+  /// Records `kind apple time reason` and keeps the reason in `reasons` (abandon, unconnected).
+  void recordReason(std::string_view kind, planning::NodeId apple, const std::string& reason, double time_s,
+                    std::map<planning::NodeId, std::string>& reasons);
 
   std::filesystem::path path_;
   planning::AppleGraph graph_;
