@@ -1717,14 +1717,8 @@ SkillOutcome ArmSkills::connect(const ConnectTask& task, PathProposalResult& pro
     // The apple itself is occupied in the depth image: aim in front of its visible surface, so
     // far that its own skin lies about goal_skin_margin_m deeper than the goal's depth plus the
     // clearance (the depth the gripper square is checked against).
-    const double goal_offset = radius + planner.config().clearance_m + config_.connect.goal_skin_margin_m;
-    // In a cluster, leaves and the neighbours' skins a few cm before the apple lie under the
-    // gripper's square at that goal (orchard_row seeds 11-13: 28 of the 29 failed requests were
-    // 'goal blocked for the gripper'): the path may end up to 8 cm further back along the ray,
-    // from where the Grasp arm's own approach still sees the apple nearer than its scan stand-off.
     const Eigen::Vector3d goal =
-        planner.freeGoalBefore(blue, {goal_offset, goal_offset + 0.04, goal_offset + 0.08})
-            .value_or(blue - blue.normalized() * goal_offset);
+        blue - blue.normalized() * (radius + planner.config().clearance_m + config_.connect.goal_skin_margin_m);
     Eigen::Vector3d start = green;
     const double to_goal = (goal - green).norm();
     if (planner.check(green) != planning::StateCheck::kFree && to_goal > 1e-6) {

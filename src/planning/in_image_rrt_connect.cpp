@@ -268,19 +268,6 @@ std::uint16_t InImageRrtConnect::minimumDepth(int u0, int v0, int width, int hei
   return best;
 }
 
-std::optional<Eigen::Vector3d> InImageRrtConnect::freeGoalBefore(const Eigen::Vector3d& target_camera,
-                                                                  const std::vector<double>& offsets_m,
-                                                                  const ReachabilityPredicate& reachable) const {
-  const double range = target_camera.norm();
-  if (!(range > 0.0)) return std::nullopt;
-  const Eigen::Vector3d towards_camera = -target_camera / range;
-  for (const double offset : offsets_m) {
-    const Eigen::Vector3d goal = target_camera + towards_camera * offset;
-    if (check(goal, reachable) == StateCheck::kFree) return goal;
-  }
-  return std::nullopt;
-}
-
 StateCheck InImageRrtConnect::check(const Eigen::Vector3d& p, const ReachabilityPredicate& reachable) const {
   const double z = p.z();
   if (!p.allFinite() || z < config_.min_depth_m || z > config_.max_depth_m) {

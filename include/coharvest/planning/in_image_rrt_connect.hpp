@@ -2,7 +2,6 @@
 
 #include <cstdint>
 #include <functional>
-#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -85,12 +84,6 @@ class InImageRrtConnect {
 
   [[nodiscard]] StateCheck check(const Eigen::Vector3d& point_camera,
                                  const ReachabilityPredicate& reachable = {}) const;
-  /// A goal before `target_camera` (an apple's centre, optical frame): the point offsets_m[i]
-  /// nearer the camera along the target's ray, for the first i (in order) at which it is free;
-  /// nullopt when it is free at none.
-  [[nodiscard]] std::optional<Eigen::Vector3d> freeGoalBefore(const Eigen::Vector3d& target_camera,
-                                                              const std::vector<double>& offsets_m,
-                                                              const ReachabilityPredicate& reachable = {}) const;
   /// Every state along the straight segment is free: each motion_step_m piece is checked as a
   /// whole (one pixel box around both ends' gripper squares against the deeper end), so no
   /// state between the samples can be missed; the reachability predicate is sampled at the

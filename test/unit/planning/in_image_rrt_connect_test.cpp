@@ -75,29 +75,6 @@ TEST(InImageRrtConnect, StateChecksFollowTheDepthAtThePixelAndUnderTheGripper) {
             StateCheck::kUnreachable);
 }
 
-TEST(InImageRrtConnect, AGoalBlockedByALeafBeforeTheAppleMovesBackAlongTheRayUntilItIsFree) {
-  DepthImage image = flat(kSmall, 1000);
-  // A leaf 0.84 m deep over the pixels left of the apple's centre (0.9 m deep at the image centre).
-  for (int v = 50; v < 70; ++v) {
-    for (int u = 70; u < 78; ++u) image.data[static_cast<std::size_t>(v) * 160 + u] = 840;
-  }
-  const InImageRrtConnect planner(kSmall, image);
-  const Eigen::Vector3d apple = pointAt(kSmall, 80, 60, 0.9);
-  // 0.1 m before the centre the goal is 0.8 m deep, and the leaf under its square lies within
-  // the 5 cm clearance behind it; 4 cm further back it does not.
-  ASSERT_EQ(planner.check(pointAt(kSmall, 80, 60, 0.8)), StateCheck::kGripperBlocked);
-  const std::optional<Eigen::Vector3d> goal = planner.freeGoalBefore(apple, {0.10, 0.14, 0.18});
-  ASSERT_TRUE(goal.has_value());
-  EXPECT_NEAR(goal->z(), 0.76, 1e-9);
-  EXPECT_NEAR(goal->normalized().dot(apple.normalized()), 1.0, 1e-12) << "on the apple's ray";
-  EXPECT_EQ(planner.check(*goal), StateCheck::kFree);
-  // Nothing in the way: the first offset. Everything in the way: none.
-  const InImageRrtConnect clear(kSmall, flat(kSmall, 1000));
-  EXPECT_NEAR(clear.freeGoalBefore(apple, {0.10, 0.14})->z(), 0.8, 1e-9);
-  EXPECT_FALSE(planner.freeGoalBefore(apple, {0.10, 0.105}).has_value());
-  EXPECT_FALSE(planner.freeGoalBefore(apple, {0.14}, [](const Eigen::Vector3d&) { return false; }).has_value());
-}
-
 // The sparse-table minimum must agree with a brute-force scan of the gripper's square.
 TEST(InImageRrtConnect, StateChecksAgreeWithABruteForceScanOnARandomImage) {
   std::mt19937 random(7);
