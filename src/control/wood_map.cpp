@@ -179,12 +179,9 @@ std::size_t WoodMap::carveSweep(const core::RobotModel& model, const Eigen::Isom
   if (!(max_step_rad > 0.0)) {
     throw std::invalid_argument("WoodMap::carveSweep: max_step_rad = " + std::to_string(max_step_rad) + " must be > 0");
   }
-  std::vector<Eigen::VectorXd> postures;
-  for (std::size_t i = 0; i < path.size(); ++i) {
-    if (i == 0) {
-      postures.push_back(path[0]);
-      continue;
-    }
+  if (path.empty()) return 0;
+  std::vector<Eigen::VectorXd> postures{path.front()};
+  for (std::size_t i = 1; i < path.size(); ++i) {
     const Eigen::VectorXd step = path[i] - path[i - 1];
     const int samples = std::max(1, static_cast<int>(std::ceil(step.cwiseAbs().maxCoeff() / max_step_rad)));
     for (int k = 1; k <= samples; ++k) postures.push_back(path[i - 1] + step * (static_cast<double>(k) / samples));
@@ -195,25 +192,33 @@ std::size_t WoodMap::carveSweep(const core::RobotModel& model, const Eigen::Isom
 std::size_t WoodMap::carvePostures(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                                    const std::vector<Eigen::VectorXd>& postures, double margin_m) {
   if (map_.empty() || postures.empty()) return 0;
+  struct LinkShape {
+    std::size_t link;
+    const core::CollisionShape* shape;
+    double reach;  ///< bounding radius about the shape's origin, margin included
+  };
+  std::vector<LinkShape> shapes;
+  for (std::size_t i = 0; i < model.links().size(); ++i) {
+    for (const core::CollisionShape& shape : model.links()[i].collisions) {
+      double reach = 0.0;
+      switch (shape.type) {
+        case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
+        case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
+        case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
+      }
+      shapes.push_back({i, &shape, reach + margin_m});
+    }
+  }
   struct Placed {
     const core::CollisionShape* shape;
     Eigen::Isometry3d world_T_shape;
-    double reach;  ///< bounding radius about the shape's origin, margin included
+    double reach;
   };
   std::vector<Placed> placed;
+  placed.reserve(postures.size() * shapes.size());
   for (const Eigen::VectorXd& q : postures) {
     const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
-    for (std::size_t i = 0; i < model.links().size(); ++i) {
-      for (const core::CollisionShape& shape : model.links()[i].collisions) {
-        double reach = 0.0;
-        switch (shape.type) {
-          case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
-          case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
-          case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
-        }
-        placed.push_back({&shape, world_T_root * poses[i] * shape.origin, reach + margin_m});
-      }
-    }
+    for (const LinkShape& s : shapes) placed.push_back({s.shape, world_T_root * poses[s.link] * s.shape->origin, s.reach});
   }
   const std::vector<Eigen::Vector3d> centres = map_.voxelCentres();
   std::vector<Eigen::Vector3d> kept;

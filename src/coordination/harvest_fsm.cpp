@@ -757,7 +757,7 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
         return;
       }
       connect_target_ = *blue;
-      connect_nearest_m_ = nearestGreenM(*blue);
+      connect_nearest_m_ = nearestGreenM(*blue, graph.graspArmSubgraph().green);
       if (journal_.progress().unconnected.count(*blue) > 0) {
         // Asked again because a green node came nearer: one more attempt.
         connect_failures_[*blue] = config_.max_connect_attempts - 1;
@@ -852,16 +852,16 @@ std::optional<NodeId> HarvestCoordinator::chooseLoneBlue() const {
   const NodeId arm_node = graph.graspArmNode();
   std::optional<NodeId> best;
   double best_distance = std::numeric_limits<double>::infinity();
+  std::optional<std::vector<NodeId>> greens;  // the Grasp arm's subgraph, found once when needed
   for (const NodeId blue : graph.loneNodes()) {
     if (progress.abandoned.count(blue) > 0) {
       continue;
     }
     if (progress.unconnected.count(blue) > 0) {
       const auto last = unconnected_nearest_m_.find(blue);
-      if (!(config_.connect_retry_nearer_m > 0.0) || last == unconnected_nearest_m_.end() ||
-          nearestGreenM(blue) > last->second - config_.connect_retry_nearer_m) {
-        continue;
-      }
+      if (!(config_.connect_retry_nearer_m > 0.0) || last == unconnected_nearest_m_.end()) continue;
+      if (!greens) greens = graph.graspArmSubgraph().green;
+      if (nearestGreenM(blue, *greens) > last->second - config_.connect_retry_nearer_m) continue;
     }
     // The one nearest the Grasp arm first: its path is the shortest to add and to travel.
     const double distance =
@@ -874,10 +874,10 @@ std::optional<NodeId> HarvestCoordinator::chooseLoneBlue() const {
   return best;
 }
 
-double HarvestCoordinator::nearestGreenM(NodeId node) const {
+double HarvestCoordinator::nearestGreenM(NodeId node, const std::vector<NodeId>& greens) const {
   const planning::AppleGraph& graph = journal_.graph();
   double nearest = std::numeric_limits<double>::infinity();
-  for (const NodeId green : graph.graspArmSubgraph().green) {
+  for (const NodeId green : greens) {
     nearest = std::min(nearest, (graph.node(green).location - graph.node(node).location).norm());
   }
   return nearest;

@@ -208,9 +208,10 @@ PositioningResult HeuristicPositioning::rank(const Eigen::Vector3d& blue_world,
               const double outside = std::max({0.0, config_.preferred_min_distance_m - d, d - config_.preferred_max_distance_m});
               return std::clamp(1.0 - outside / config_.distance_falloff_m, 0.0, 1.0);
             };
-            const double distance = std::min(inRange((blue_world - camera).norm()), inRange((green - camera).norm()));
-            const bool preferred = (blue_world - camera).norm() <= config_.preferred_max_distance_m &&
-                                   (green - camera).norm() <= config_.preferred_max_distance_m;
+            const double blue_distance = (blue_world - camera).norm();
+            const double green_distance = (green - camera).norm();
+            const double distance = std::min(inRange(blue_distance), inRange(green_distance));
+            const bool preferred = std::max(blue_distance, green_distance) <= config_.preferred_max_distance_m;
             const double perpendicular = 1.0 - std::abs(view.dot(along));
             const double motion = std::exp(-(*joints - search_arm_current).norm() / std::numbers::pi);
             const double weights = config_.weight_centre + config_.weight_distance + config_.weight_perpendicular +

@@ -290,8 +290,8 @@ class HarvestCoordinator {
   /// Cheapest pickable target by Dijkstra path length from the Grasp arm's node.
   [[nodiscard]] std::optional<planning::GraphPath> chooseTarget() const;
   [[nodiscard]] std::optional<planning::NodeId> chooseLoneBlue() const;
-  /// Distance (m) from `node` to the nearest green node of the Grasp arm's subgraph (infinity: none).
-  [[nodiscard]] double nearestGreenM(planning::NodeId node) const;
+  /// Distance (m) from `node` to the nearest of `greens` (the Grasp arm's subgraph; infinity: none).
+  [[nodiscard]] double nearestGreenM(planning::NodeId node, const std::vector<planning::NodeId>& greens) const;
   void notifyGraphChanged(double now_s, std::vector<CommandRequest>& out);
   /// A waiting Search arm is sent the path request that new green nodes made possible.
   void wakeSearchArm(double now_s, std::vector<CommandRequest>& out);

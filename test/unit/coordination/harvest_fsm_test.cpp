@@ -138,6 +138,15 @@ class HarvestFsmTest : public ::testing::Test {
     answer(ArmRole::kGrasp, ok());
     ASSERT_EQ(coordinator_->graspState(), GraspState::kVerifying);
   }
+  // After startAndScan, the Search arm's two path requests for B fail: B is unconnected.
+  void searchArmGivesUpOnB() {
+    startAndScan();
+    answer(ArmRole::kSearch, ok());
+    answer(ArmRole::kSearch, failed("no viewpoint"));
+    answer(ArmRole::kSearch, failed("no viewpoint"));
+    ASSERT_EQ(journal_->progress().unconnected.count(2), 1U);
+    ASSERT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  }
   // Start, Grasp arm sees A during its scan, Search arm sees B; both scans end.
   void startAndScan() {
     arms_.receive(coordinator_->start(kGraspHome, now_));
@@ -710,11 +719,7 @@ TEST_F(HarvestFsmTest, ABlueNodeWithoutAFreePathIsGivenUp) {
 }
 
 TEST_F(HarvestFsmTest, ABlueNodeWithoutAPathIsPickedOnceTheGraspArmRegistersIt) {
-  startAndScan();
-  answer(ArmRole::kSearch, ok());
-  answer(ArmRole::kSearch, failed("no viewpoint"));
-  answer(ArmRole::kSearch, failed("no viewpoint"));
-  ASSERT_EQ(journal_->progress().unconnected.count(2), 1U);
+  ASSERT_NO_FATAL_FAILURE(searchArmGivesUpOnB());
   // On its way to A the Grasp arm sees B too: B is red now, and its own target.
   observe(ObservingArm::kGraspArm, kAppleB);
   ASSERT_EQ(journal_->graph().node(2).colour, NodeColour::kRed);
@@ -727,11 +732,7 @@ TEST_F(HarvestFsmTest, ABlueNodeWithoutAPathIsPickedOnceTheGraspArmRegistersIt) 
 }
 
 TEST_F(HarvestFsmTest, ABlueNodeGivenUpOnIsAskedForAgainWhenAGreenNodeComesNearer) {
-  startAndScan();
-  answer(ArmRole::kSearch, ok());
-  answer(ArmRole::kSearch, failed("no viewpoint"));
-  answer(ArmRole::kSearch, failed("no viewpoint"));
-  ASSERT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
+  ASSERT_NO_FATAL_FAILURE(searchArmGivesUpOnB());
   const auto connects = [&] {
     return std::count_if(arms_.search.begin(), arms_.search.end(),
                          [](const CommandRequest& c) { return c.kind == CommandKind::kConnectBlueNode; });
@@ -764,10 +765,7 @@ TEST_F(HarvestFsmTest, ABlueNodeGivenUpOnIsNotAskedForAgainWhenRetriesAreOff) {
   CoordinatorConfig config;
   config.connect_retry_nearer_m = 0.0;
   open(config);
-  startAndScan();
-  answer(ArmRole::kSearch, ok());
-  answer(ArmRole::kSearch, failed("no viewpoint"));
-  answer(ArmRole::kSearch, failed("no viewpoint"));
+  ASSERT_NO_FATAL_FAILURE(searchArmGivesUpOnB());
   arms_.receive(coordinator_->onGraspArmMoved(kAppleB + Eigen::Vector3d(0.0, -0.05, 0.0), now_ += 1.0));
   EXPECT_EQ(coordinator_->searchState(), SearchState::kWaitingForWork);
   config.connect_retry_nearer_m = -0.1;
