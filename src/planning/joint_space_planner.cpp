@@ -229,6 +229,9 @@ void JointSpacePlannerConfig::validate() const {
   if (max_iterations == 0) {
     throw std::invalid_argument(fieldError("JointSpacePlannerConfig.max_iterations", 0, "at least 1"));
   }
+  if (!(search_density > 0.0 && search_density <= 1.0)) {
+    throw std::invalid_argument(fieldError("JointSpacePlannerConfig.search_density", search_density, "in (0, 1]"));
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -637,8 +640,8 @@ int ArmCollisionChecker::motionStates(const Eigen::VectorXd& a, const Eigen::Vec
   const Impl& d = *impl_;
   checkFinite(d.model, a, "the move's start");
   checkFinite(d.model, b, "the move's end");
-  if (!(density >= 1.0 && density <= 1000.0)) {
-    throw std::invalid_argument(fieldError("density", density, "in [1, 1000]"));
+  if (!(density > 0.0 && density <= 1000.0)) {
+    throw std::invalid_argument(fieldError("density", density, "in (0, 1000]"));
   }
   const Eigen::VectorXd delta = (b - a).cwiseAbs();
   double swept = 0.0;
@@ -676,6 +679,22 @@ MotionCheck ArmCollisionChecker::checkMotion(const Eigen::VectorXd& a, const Eig
   }
   out.valid = true;
   return out;
+}
+
+bool ArmCollisionChecker::motionIsFree(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double density) const {
+  const int states = motionStates(a, b, density);
+  const auto free = [&](int i) { return check(a + (static_cast<double>(i) / (states - 1)) * (b - a)) == StateValidity::kValid; };
+  if (!free(0) || !free(states - 1)) return false;
+  // States 1 .. states-2 by halving: every state at stride `step` not yet checked, the stride
+  // halved each round; each state is checked once.
+  int step = 1;
+  while (step < states - 1) step *= 2;
+  for (; step >= 1; step /= 2) {
+    for (int i = step; i < states - 1; i += 2 * step) {
+      if (!free(i)) return false;
+    }
+  }
+  return true;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -797,13 +816,14 @@ class FclValidityChecker : public ob::StateValidityChecker {
   const ArmCollisionChecker& checker_;
 };
 
+/// Moves checked at `density` times the collision config's density (the search's share).
 class FclMotionValidator : public ob::MotionValidator {
  public:
-  FclMotionValidator(const ob::SpaceInformationPtr& si, const ArmCollisionChecker& checker)
-      : ob::MotionValidator(si), checker_(checker) {}
+  FclMotionValidator(const ob::SpaceInformationPtr& si, const ArmCollisionChecker& checker, double density)
+      : ob::MotionValidator(si), checker_(checker), density_(density) {}
   bool checkMotion(const ob::State* s1, const ob::State* s2) const override {
     const int dof = checker_.model().dof();
-    const bool ok = checker_.checkMotion(toVector(s1, dof), toVector(s2, dof)).valid;
+    const bool ok = checker_.motionIsFree(toVector(s1, dof), toVector(s2, dof), density_);
     (ok ? valid_ : invalid_)++;
     return ok;
   }
@@ -811,7 +831,7 @@ class FclMotionValidator : public ob::MotionValidator {
     const int dof = checker_.model().dof();
     const Eigen::VectorXd a = toVector(s1, dof);
     const Eigen::VectorXd b = toVector(s2, dof);
-    const int states = checker_.motionStates(a, b);
+    const int states = checker_.motionStates(a, b, density_);
     for (int i = 1; i < states; ++i) {
       const double f = static_cast<double>(i) / (states - 1);
       if (checker_.check(a + f * (b - a)) != StateValidity::kValid) {
@@ -827,7 +847,20 @@ class FclMotionValidator : public ob::MotionValidator {
 
  private:
   const ArmCollisionChecker& checker_;
+  double density_;
 };
+
+/// Why `path` fails the dense check, segment by segment; empty when it passes.
+std::string firstRefusal(const ArmCollisionChecker& checker, const std::vector<core::JointVector6>& path) {
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    const MotionCheck check = checker.checkMotion(path[i], path[i + 1]);
+    if (!check.valid) {
+      const core::JointVector6 at = path[i] + check.failure_fraction * (path[i + 1] - path[i]);
+      return "segment " + std::to_string(i) + " failed the re-check: " + checker.explain(at).describe();
+    }
+  }
+  return {};
+}
 
 std::string describe(const core::JointVector6& q) {
   std::ostringstream out;
@@ -904,9 +937,11 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
   }
 
   std::vector<core::JointVector6> path;
+  bool validated = false;  // path has passed the dense check below already
   if (const MotionCheck straight = checker.checkMotion(start, goal); straight.valid) {
     path = {start, goal};
     result.direct = true;
+    validated = true;
   } else if (search == PathSearch::kStraightOnly) {
     result.status = MoveStatus::kNoPathFound;
     std::ostringstream out;
@@ -920,61 +955,70 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     result.reason = out.str();
     return result;
   } else {
-    const int dof = 6;
-    auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
-    ob::RealVectorBounds bounds(dof);
-    for (int j = 0; j < dof; ++j) {
-      bounds.setLow(j, model_.joints()[static_cast<std::size_t>(j)].limits.lower);
-      bounds.setHigh(j, model_.joints()[static_cast<std::size_t>(j)].limits.upper);
+    // The search at `density`: the raw RRT-Connect path, shortcut; empty when none was found
+    // (result says why).
+    const auto searchAt = [&](double density) -> std::vector<core::JointVector6> {
+      const int dof = 6;
+      auto space = std::make_shared<ob::RealVectorStateSpace>(dof);
+      ob::RealVectorBounds bounds(dof);
+      for (int j = 0; j < dof; ++j) {
+        bounds.setLow(j, model_.joints()[static_cast<std::size_t>(j)].limits.lower);
+        bounds.setHigh(j, model_.joints()[static_cast<std::size_t>(j)].limits.upper);
+      }
+      space->setBounds(bounds);
+      space->setStateSamplerAllocator(
+          [seed](const ob::StateSpace* s) { return std::make_shared<SeededSampler>(s, seed); });
+      auto si = std::make_shared<ob::SpaceInformation>(space);
+      si->setStateValidityChecker(std::make_shared<FclValidityChecker>(si, checker));
+      si->setMotionValidator(std::make_shared<FclMotionValidator>(si, checker, density));
+      si->setup();  // before anything else: checkMotion answers wrongly until it has run
+      auto problem = std::make_shared<ob::ProblemDefinition>(si);
+      ob::ScopedState<> start_state(space);
+      ob::ScopedState<> goal_state(space);
+      for (int j = 0; j < dof; ++j) {
+        start_state[static_cast<unsigned>(j)] = start[j];
+        goal_state[static_cast<unsigned>(j)] = goal[j];
+      }
+      problem->setStartAndGoalStates(start_state, goal_state);
+      const internal::BudgetedSolve solve =
+          internal::solveRrtConnect(si, problem, config_.rrt_range_rad, config_.max_iterations, cancelled_);
+      result.iterations += solve.iterations;
+      if (solve.cancelled) {
+        result.status = MoveStatus::kCancelled;
+        result.reason = "RRT-Connect was cancelled after " + std::to_string(result.iterations) + " iterations";
+        return {};
+      }
+      if (!solve.solved) {
+        result.status = MoveStatus::kNoPathFound;
+        result.reason = "the straight move collides and RRT-Connect found no path within " +
+                        std::to_string(config_.max_iterations) + " iterations";
+        return {};
+      }
+      const auto& solution = *problem->getSolutionPath()->as<og::PathGeometric>();
+      std::vector<core::JointVector6> raw;
+      for (std::size_t i = 0; i < solution.getStateCount(); ++i) {
+        raw.emplace_back(toVector(solution.getState(i), dof));
+      }
+      return internal::shortcutGreedily(raw, [&](const core::JointVector6& from, const core::JointVector6& to) {
+        return checker.motionIsFree(from, to, density);
+      });
+    };
+    path = searchAt(config_.search_density);
+    if (path.empty()) return result;
+    // What the coarse search passed may graze wood between its samples: search again, densely.
+    if (config_.search_density < 1.0 && !firstRefusal(checker, path).empty()) {
+      path = searchAt(1.0);
+      if (path.empty()) return result;
+    } else if (config_.search_density < 1.0) {
+      validated = true;
     }
-    space->setBounds(bounds);
-    space->setStateSamplerAllocator(
-        [seed](const ob::StateSpace* s) { return std::make_shared<SeededSampler>(s, seed); });
-    auto si = std::make_shared<ob::SpaceInformation>(space);
-    si->setStateValidityChecker(std::make_shared<FclValidityChecker>(si, checker));
-    si->setMotionValidator(std::make_shared<FclMotionValidator>(si, checker));
-    si->setup();  // before anything else: checkMotion answers wrongly until it has run
-    auto problem = std::make_shared<ob::ProblemDefinition>(si);
-    ob::ScopedState<> start_state(space);
-    ob::ScopedState<> goal_state(space);
-    for (int j = 0; j < dof; ++j) {
-      start_state[static_cast<unsigned>(j)] = start[j];
-      goal_state[static_cast<unsigned>(j)] = goal[j];
-    }
-    problem->setStartAndGoalStates(start_state, goal_state);
-    const internal::BudgetedSolve solve =
-        internal::solveRrtConnect(si, problem, config_.rrt_range_rad, config_.max_iterations, cancelled_);
-    result.iterations = solve.iterations;
-    if (solve.cancelled) {
-      result.status = MoveStatus::kCancelled;
-      result.reason = "RRT-Connect was cancelled after " + std::to_string(solve.iterations) + " iterations";
-      return result;
-    }
-    if (!solve.solved) {
-      result.status = MoveStatus::kNoPathFound;
-      result.reason = "the straight move collides and RRT-Connect found no path within " +
-                      std::to_string(config_.max_iterations) + " iterations";
-      return result;
-    }
-    const auto& solution = *problem->getSolutionPath()->as<og::PathGeometric>();
-    std::vector<core::JointVector6> raw;
-    for (std::size_t i = 0; i < solution.getStateCount(); ++i) {
-      raw.emplace_back(toVector(solution.getState(i), dof));
-    }
-    path = internal::shortcutGreedily(raw, [&](const core::JointVector6& from, const core::JointVector6& to) {
-      return checker.checkMotion(from, to).valid;
-    });
   }
 
   // The validation every returned path passes, whatever produced it.
-  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
-    const MotionCheck check = checker.checkMotion(path[i], path[i + 1]);
-    if (!check.valid) {
-      result.status = MoveStatus::kValidationFailed;
-      const core::JointVector6 at = path[i] + check.failure_fraction * (path[i + 1] - path[i]);
-      result.reason = "segment " + std::to_string(i) + " failed the re-check: " + checker.explain(at).describe();
-      return result;
-    }
+  if (std::string refused = validated ? std::string() : firstRefusal(checker, path); !refused.empty()) {
+    result.status = MoveStatus::kValidationFailed;
+    result.reason = std::move(refused);
+    return result;
   }
   result.status = MoveStatus::kPlanned;
   result.path = std::move(path);

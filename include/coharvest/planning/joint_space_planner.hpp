@@ -173,11 +173,16 @@ class ArmCollisionChecker {
   /// the reason of a refusal, not inside a planner).
   [[nodiscard]] CollisionDetail explain(const Eigen::VectorXd& q) const;
   /// Number of states a straight move a -> b is checked at (both ends included) with
-  /// `density` times the configured density.
+  /// `density` (in (0, 1000]) times the configured density.
   [[nodiscard]] int motionStates(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double density = 1.0) const;
   /// Checks the straight joint-space move a -> b at motionStates(a, b, density) states.
   [[nodiscard]] MotionCheck checkMotion(const Eigen::VectorXd& a, const Eigen::VectorXd& b,
                                         double density = 1.0) const;
+  /// The verdict of checkMotion(a, b, density).valid, found sooner when the move collides: the
+  /// ends, then the states halfway between those checked so far (a wall across the move is met
+  /// after a few checks, not after every state before it). It does not say where the move
+  /// fails: for searches, which try thousands of moves and only keep the free ones.
+  [[nodiscard]] bool motionIsFree(const Eigen::VectorXd& a, const Eigen::VectorXd& b, double density = 1.0) const;
 
  private:
   struct Impl;
@@ -234,6 +239,14 @@ struct JointSpacePlannerConfig {
   /// RRT-Connect iterations before giving up: a count, not a time, so that an answer does not
   /// depend on how loaded the machine is.
   std::uint32_t max_iterations = 20000;
+  /// (0, 1]: RRT-Connect's search and the shortcutting check moves at this share of the
+  /// collision config's density; the path they return is then checked at the full density, and
+  /// searched for again at the full density when that check refuses it. Moves are checked at
+  /// link_padding_m steps (4 mm in the shipped configs), so that no gap between samples hides a
+  /// collision; a search tries thousands of moves and keeps a handful, and on orchard_row its
+  /// dense checks took 40-70 s for one move around mapped wood (20 mm voxels, which a 16 mm step
+  /// does not jump). 1: every check dense, as before.
+  double search_density = 0.25;
 
   /// Throws std::invalid_argument naming the field and the valid range.
   void validate() const;

@@ -197,6 +197,59 @@ TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
   for (std::size_t i = 0; i < again.path.size(); ++i) EXPECT_TRUE(again.path[i].isApprox(result.path[i]));
 }
 
+TEST_F(JointSpacePlannerTest, MotionIsFreeGivesCheckMotionsVerdictWhereverTheMoveIsHit) {
+  // A thin plate that the sweeps cross for a few checked states only, and a box: a state
+  // motionIsFree skipped would show as a move it passes and checkMotion refuses.
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.3), Eigen::Vector3d(0.6, 0.006, 0.6)});
+  obstacles.boxes.push_back({translation(-blocked.x(), blocked.y() + 0.3, 0.2), Eigen::Vector3d(0.1, 0.1, 0.4)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  std::uint32_t state = 12345;
+  const auto uniform = [&](double lo, double hi) {
+    state = state * 1664525U + 1013904223U;  // Numerical Recipes' LCG: the same draws everywhere
+    return lo + (hi - lo) * (static_cast<double>(state >> 8) / static_cast<double>(1U << 24));
+  };
+  int free = 0;
+  int refused = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    JointVector6 a = front_;
+    JointVector6 b = front_;
+    a[0] = uniform(-2.0, 2.0);
+    b[0] = uniform(-2.0, 2.0);
+    a[1] = uniform(-1.6, -0.8);
+    b[1] = uniform(-1.6, -0.8);
+    for (const double density : {0.25, 1.0}) {
+      const bool expected = checker.checkMotion(a, b, density).valid;
+      EXPECT_EQ(checker.motionIsFree(a, b, density), expected) << "trial " << trial << " density " << density;
+      ++(expected ? free : refused);
+    }
+  }
+  // Both verdicts were put to the test.
+  EXPECT_GT(free, 50);
+  EXPECT_GT(refused, 50);
+}
+
+TEST_F(JointSpacePlannerTest, ACoarseSearchStillReturnsOnlyDenselyCheckedPaths) {
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  // So coarse that the search sees only the ends of each move: it goes straight through the box,
+  // the dense check refuses that, and the search runs again densely.
+  JointSpacePlannerConfig config;
+  config.search_density = 1e-4;
+  const MoveResult result = JointSpacePlanner(model_, config).planToJoints(checker, left_, right_, 7);
+  ASSERT_TRUE(result.planned()) << result.reason;
+  EXPECT_FALSE(result.direct);
+  EXPECT_GE(result.path.size(), 3U);
+  expectPathValid(checker, result.path, 1.0);
+  // The shipped share finds a path through the same scene that passes a check ten times as dense.
+  const MoveResult shipped = JointSpacePlanner(model_).planToJoints(checker, left_, right_, 7);
+  ASSERT_TRUE(shipped.planned()) << shipped.reason;
+  expectPathValid(checker, shipped.path, 10.0);
+}
+
 TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeeded) {
   WorldObstacles obstacles;
   const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
@@ -507,6 +560,11 @@ TEST_F(JointSpacePlannerTest, BadArgumentsThrowNamingTheValue) {
   EXPECT_THAT([&] { (void)JointSpacePlanner(model_, config); },
               ::testing::ThrowsMessage<std::invalid_argument>(
                   HasSubstr("JointSpacePlannerConfig.acceleration_limit = -1 is invalid")));
+  JointSpacePlannerConfig coarse;
+  coarse.search_density = 0.0;
+  EXPECT_THAT([&] { (void)JointSpacePlanner(model_, coarse); },
+              ::testing::ThrowsMessage<std::invalid_argument>(
+                  HasSubstr("JointSpacePlannerConfig.search_density = 0 is invalid: it must be in (0, 1]")));
   WorldObstacles obstacles;
   obstacles.boxes.push_back({Eigen::Isometry3d::Identity(), Eigen::Vector3d(0.1, -0.1, 0.1)});
   EXPECT_THAT([&] { (void)ArmCollisionChecker(model_, Eigen::Isometry3d::Identity(), obstacles); },
