@@ -31,6 +31,9 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// A held apple whose size no grasp measured (a restart found it in the cup): a large one, 85 mm
+/// (typical apples measure 65-90 mm, US Apple Association size grades).
+constexpr double kUnknownAppleRadiusM = 0.0425;
 /// Two configurations at one place this close in every joint are one look.
 constexpr double kSameLookRad = 0.05;
 /// In a connect frame, pixels on the lone blue apple's disc up to this far in front of its
@@ -1120,6 +1123,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   extendTrail(currentJoints());
   approach_began_ = trail_.size();
   held_centre_.reset();
+  held_radius_m_ = 0.0;
   std::string reason;
   std::optional<PerceivedFrame> frame = stillFrame(reason);
   if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
@@ -1355,6 +1359,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     return fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
   }
   held_centre_ = centre;
+  held_radius_m_ = radius;
   SkillOutcome o;
   o.result = SkillResult::kSucceeded;
   o.holding_apple = true;
@@ -1421,8 +1426,19 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
 
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
-  // The held apple is not checked (ArmCollisionChecker::setCarried exists; session 6 tried it,
-  // then without the clearance round where the apple hung, which PLACE keeps since 4e4a3ee).
+  // The apple in the cup is part of the arm until it is released: on orchard_row (seeds 11-13,
+  // eb00e9f) 9 of 23 apples lost were held apples pressed against branches on the way out and in
+  // the fold (seals gave way at 50-85 N, the stem broken), which the checker knew of only as
+  // obstacles of the links. It sits on the cup's axis, its skin at the TCP. The wood round where
+  // it hung stays out of the map (wood_target_), as for the links.
+  struct PutDown {
+    planning::ArmCollisionChecker& checker;
+    ~PutDown() { checker.setCarried(std::nullopt); }
+  } put_down{checker_};
+  if (const std::optional<GripperReading> grip = driver_.gripper(); grip && grip->holding) {
+    const double r = held_radius_m_ > 0.0 ? held_radius_m_ : kUnknownAppleRadiusM;
+    checker_.setCarried(planning::CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, r), r, "the held apple"});
+  }
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
   std::vector<core::JointVector6> backed;
@@ -1467,7 +1483,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // The links swept the approach's trail moments ago: what the map holds there is a branch
       // that gave way or a misreading. Left in, it refused the way out a few per cent along it
       // (orchard_row seeds 11-13: 6 of 36 PLACEs), and the detour to the bin planned from in the
-      // canopy dragged the unchecked apple through the branches (2 of those 6 lost it).
+      // canopy dragged the apple (not checked then) through the branches (2 of those 6 lost it).
       std::vector<Eigen::VectorXd> travelled(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1), trail.end());
       travelled.emplace_back(currentJoints());
       constexpr double kSweepStepRad = 0.02;  // ~2 cm at the cup, within woodCarveMargin()
@@ -1571,6 +1587,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   const std::optional<GripperReading> carried = driver_.gripper();
   const bool lost = carried && !carried->holding;
   driver_.setVacuum(false);
+  checker_.setCarried(std::nullopt);
   if (!lost) {
     const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
     if (!released) return aborted("place: aborted while releasing");

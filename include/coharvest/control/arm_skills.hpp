@@ -282,6 +282,7 @@ class ArmSkills {
   /// the wood map's target clearance around it: the arm came in through that space, and the
   /// branch the apple hung from, kept out for the approach, would otherwise hem in the cup.
   std::optional<Eigen::Vector3d> held_centre_;
+  double held_radius_m_ = 0.0;  ///< the held apple's radius as the grasp measured it (0: none measured)
   void extendTrail(const core::JointVector6& q);
   /// The approach's obstacles besides the wood: the cores of the apples around its target, so
   /// that the cup goes round them, not through (orchard_row: 13 apples in five runs were

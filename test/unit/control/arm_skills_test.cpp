@@ -711,6 +711,49 @@ TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) 
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, PlaceChecksTheHeldAppleAndKeepsItWhereOnlyTheAppleWouldMeetSomething) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, config.world_T_base);
+  // Where the folded drop puts a held apple (its skin at the TCP, 4.25 cm radius): a twig
+  // there, 2 cm across, clear of the cup itself.
+  core::JointVector6 fold = *config.place_fold_q;
+  fold[0] = config.initial_q[0];
+  const Eigen::Vector3d axis = poses.worldTTcp(fold).linear().col(2);
+  ArmConfig::FixedBox twig;
+  twig.name = "a twig";
+  twig.centre = *config.bin_drop_xyz + 0.05 * axis;
+  twig.size = Eigen::Vector3d(0.02, 0.02, 0.02);
+  config.fixed_boxes = {twig};
+  Rig rig(config);
+  std::optional<Eigen::Isometry3d> released_at;
+  rig.driver.on_wait = [&](double) {
+    if (!released_at && !rig.driver.vacuum_commands.empty() && !rig.driver.vacuum_commands.back()) {
+      released_at = poses.worldTTcp(rig.driver.joints()->position);
+    }
+  };
+  // Holding an apple: no drop this arm can make keeps the apple off the twig, so PLACE fails
+  // and the apple stays in the cup (nothing is let go outside the bin).
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome held = rig.skills.run(ArmTask{15, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_EQ(held.result, SkillResult::kFailed);
+  EXPECT_FALSE(released_at.has_value());
+  EXPECT_TRUE(rig.driver.gripper()->holding);
+  // With the cup empty the same folded drop is free: the apple is no part of the arm any more.
+  rig.driver.setVacuum(false);
+  rig.driver.vacuum_commands.clear();
+  const SkillOutcome empty = rig.skills.run(ArmTask{16, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_NE(empty.reason.find("lost on the way to the bin"), std::string::npos) << empty.reason;
+  ASSERT_TRUE(released_at.has_value()) << empty.reason;
+  EXPECT_LT((released_at->translation() - *config.bin_drop_xyz).norm(), 0.01);
+  EXPECT_GT(released_at->linear().col(2).dot(axis), 0.99);
+}
+
+
 TEST(ArmSkillsTest, PlaceLeavesTheTreeTheWayTheCupCameInAndEndsAtTheNodeTheApproachBegan) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
