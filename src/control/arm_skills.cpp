@@ -1356,7 +1356,18 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   const auto g = driver_.gripper();
   if (!(g && g->holding)) {
     driver_.setVacuum(false);
-    return fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
+    SkillOutcome o = fail("grasp: the apple was lost while pulling back (the gripper reports not holding)");
+    // Its stem broke and it fell, or the stem held and it still hangs: one look says which. A
+    // fallen apple left its node red, and the coordinator sent the arm back to it (orchard_row
+    // seeds 11-13 at eb00e9f: 14 of 19 approaches that found no apple were apples already lost).
+    std::string unseen;
+    if (const std::optional<PerceivedFrame> after = stillFrame(unseen);
+        after && nearestTo(*after, centre) == nullptr && hiddenAt(*after, centre) == nullptr) {
+      o.target_absent = true;
+      o.reason += "; no apple within " + std::to_string(config_.grasp.target_gate_m) + " m of " + fmt(centre) +
+                  " in the look after: it fell";
+    }
+    return o;
   }
   held_centre_ = centre;
   held_radius_m_ = radius;

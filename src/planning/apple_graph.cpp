@@ -534,8 +534,16 @@ NodeId AppleGraph::findNearest(const Eigen::Vector3d& location, double radius,
 
 NodeId AppleGraph::findAppleMatch(const AppleObservation& observation) const {
   return findNearest(observation.location_world, config_.association_distance_m, [&](const GraphNode& candidate) {
-    return candidate.type == NodeType::kApple && std::abs(candidate.estimated_diameter_m - observation.diameter_m) <=
-                                                     config_.association_diameter_tolerance_m;
+    if (candidate.type != NodeType::kApple) return false;
+    if (std::abs(candidate.estimated_diameter_m - observation.diameter_m) <= config_.association_diameter_tolerance_m) {
+      return true;
+    }
+    // A centre inside the other's sphere is one fruit, whatever the sizes say: an apple seen
+    // partly (leaves, the image's edge) measures small. On orchard_row seed 11 a first look
+    // that measured one 4.5 cm across and a full view of it at 7 cm made two nodes 1.5 cm
+    // apart; after the pick the other was travelled to and found empty 120 s later.
+    const double larger_radius = 0.5 * std::max(candidate.estimated_diameter_m, observation.diameter_m);
+    return (candidate.location - observation.location_world).norm() < larger_radius;
   });
 }
 

@@ -113,7 +113,8 @@ struct AppleGraphConfig {
   /// partly hidden one farther: at 0.035 m (half a small apple) orchard_row seed 13 gave one
   /// apple two red nodes 3.6 cm apart, and the Grasp arm tried it four times instead of two.
   double association_distance_m = 0.05;
-  /// ... and their diameters differ by at most this much (m).
+  /// ... and their diameters differ by at most this much (m), unless either centre lies inside
+  /// the other's sphere (one fruit, seen partly once).
   double association_diameter_tolerance_m = 0.025;
   /// A Grasp-arm pose this close to an existing green node reuses that node (m): the arm came
   /// back to a known waypoint (e.g. travelling a Dijkstra path), it did not make a new one.

@@ -357,6 +357,30 @@ TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
   EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
 }
 
+TEST(ArmSkillsTest, AnAppleLostWhilePullingBackIsCalledAbsentOnlyWhenTheLookAfterFindsItGone) {
+  for (const bool fell : {true, false}) {
+    Rig rig;
+    rig.perception.apples = {kAppleA};
+    const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+    rig.driver.seals = [&](const core::JointVector6& q) {
+      const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+      return std::abs((kAppleA - tcp.translation()).norm() - 0.04) <= 0.012;
+    };
+    // The seal gives way 5 cm out; the apple falls with it, or stays on its stem.
+    rig.driver.loses = [&](const core::JointVector6& q) {
+      const bool out = (poses.worldTTcp(q).translation() - kAppleA).norm() > 0.09;
+      if (out && fell) rig.perception.apples.clear();
+      return out;
+    };
+    const SkillOutcome outcome = rig.skills.run(ArmTask{8, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+    EXPECT_EQ(outcome.result, SkillResult::kFailed) << outcome.reason;
+    EXPECT_NE(outcome.reason.find("lost while pulling back"), std::string::npos) << outcome.reason;
+    EXPECT_FALSE(outcome.holding_apple);
+    // Gone: the coordinator marks the node empty instead of sending the arm back to it.
+    EXPECT_EQ(outcome.target_absent, fell) << outcome.reason;
+  }
+}
+
 TEST(ArmSkillsTest, AnApproachGoesRoundTheCoreOfAnAppleInTheCupsWayNotThroughIt) {
   const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
   const auto sealsOnA = [](const CameraPoseModel& poses) {

@@ -198,9 +198,15 @@ TEST(AppleGraph, RepeatedObservationsAreAssociatedByDistanceAndSize) {
   // Too far away: a neighbouring apple (centres of two apples are a diameter apart).
   EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.58, 0.0, 0.0}, 0.08)).outcome,
             ObservationOutcome::kNewBlueNode);
-  // Close, but a very different size: not the same apple either.
-  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.50, 0.01, 0.0}, 0.04)).outcome,
+  // Within the association distance but outside the apple's sphere (centre at (0.51, 0.015),
+  // radius ~4.2 cm), and half its size: a small neighbour beside it.
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.51, -0.03, 0.0}, 0.04)).outcome,
             ObservationOutcome::kNewBlueNode);
+  EXPECT_EQ(graph.nodeCount(), 3u);
+  // Half its size but its centre 1 cm from the apple's: inside it, so the same fruit seen partly
+  // (two fruit cannot overlap), however small it measured.
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kSearchArm, {0.51, 0.025, 0.0}, 0.04)).node, apple);
+  EXPECT_EQ(graph.node(apple).observations, 4u);
   EXPECT_EQ(graph.nodeCount(), 3u);
 }
 
