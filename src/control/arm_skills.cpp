@@ -1612,17 +1612,35 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     if (step.aborted) return aborted(step.reason);
     if (!step.ok) return failed(step.reason);
   }
-  for (auto q = backed.rbegin(); q != backed.rend(); ++q) {
-    Motion step = moveToJoints(*q, "back into the tree the way it came out", planning::PathSearch::kStraightOnly);
-    if (!step.planned && !step.aborted) step = moveToJoints(*q, "back into the tree the way it came out");
+  // Out, the arm stepped back one trail point at a time because the fold was tried after each;
+  // in, the straight move from where it stands to the point nearest the node that the checker
+  // passes is taken (orchard_row seed 12 at eb00e9f: PLACEs that stepped back 6-9 points took
+  // 13-23 s, half of it stepping in again).
+  // Back at the node the approach began from, or else where PLACE began.
+  std::vector<core::JointVector6> way_in(backed.rbegin(), backed.rend());
+  if (!from_node) way_in.push_back(left);
+  std::size_t skipped = 0;
+  for (std::size_t next_in = 0; next_in < way_in.size();) {
+    std::size_t to = next_in;
+    // From a trail point only: the first move in (from the fold or the bin) is the one out, reversed.
+    if (next_in > 0 && way_in.size() - next_in > 1) {
+      updateOtherArm();
+      updateWoodObstacles();
+      const core::JointVector6 here = currentJoints();
+      for (std::size_t j = way_in.size() - 1; j > next_in; --j) {
+        if (checker_.checkMotion(here, way_in[j]).valid) {
+          to = j;
+          break;
+        }
+      }
+    }
+    skipped += to - next_in;
+    const std::string what = to < backed.size() ? "back into the tree the way it came out" : "back from the bin";
+    Motion step = moveToJoints(way_in[to], what, planning::PathSearch::kStraightOnly);
+    if (!step.planned && !step.aborted) step = moveToJoints(way_in[to], what);
     if (step.aborted) return aborted(step.reason);
     if (!step.ok) return failed(step.reason);
-  }
-  // Back at the node the approach began from, or else where PLACE began.
-  if (!from_node) {
-    const Motion back = moveToJoints(left, "back from the bin");
-    if (back.aborted) return aborted(back.reason);
-    if (!back.ok) return failed(back.reason);
+    next_in = to + 1;
   }
   if (lost) {
     SkillOutcome o = failed("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
@@ -1634,7 +1652,10 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   o.result = SkillResult::kSucceeded;
   o.reached_location = tcpNow();
   o.reason = "released into the bin, back at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
-             (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first)") +
+             (backed.empty() ? "" : " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first" +
+                                        (skipped > 0 ? ", " + std::to_string(skipped) + " of them skipped on the way in" : "") +
+                                        (folded && backed.size() > 1 && !fold_refused.empty() ? "; the fold was refused first: " + fold_refused : "") +
+                                        ")") +
              (from_node ? ", at the node the approach began from" : "") +
              unfolded;
   return o;

@@ -930,6 +930,46 @@ TEST(ArmSkillsTest, AFoldRefusedWhereThePickWasIsTriedAgainAfterAStepBackAlongTh
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, APlaceThatSteppedBackSeveralPointsComesBackInByTheStraightMovesTheCheckerPasses) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  // The arm stands reached out at W0, the scan turns it to W1, then to W2, where the pick is.
+  const core::JointVector6 w0 = deg(-119.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::JointVector6 w1 = deg(-59.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::JointVector6 w2 = deg(-29.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  config.initial_q = w0;
+  config.scan_viewpoints = {w0, w1, w2};
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, config.world_T_base);
+  // Posts on the folds at W2's and W1's pans; the fold at W0's pan is free.
+  for (const core::JointVector6& w : {w2, w1}) {
+    core::JointVector6 fold = *config.place_fold_q;
+    fold[0] = w[0];
+    ArmConfig::FixedBox post;
+    post.name = "a post";
+    post.centre = poses.worldTTcp(w + 0.7 * (fold - w)).translation();
+    post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+    config.fixed_boxes.push_back(post);
+  }
+  Rig rig(config);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_LT((rig.driver.joints()->position - w2).cwiseAbs().maxCoeff(), 0.02);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const std::size_t before = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{2, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("backed out 2 step(s)"), std::string::npos) << outcome.reason;
+  EXPECT_NE(outcome.reason.find("1 of them skipped on the way in"), std::string::npos) << outcome.reason;
+  // Out: to W1, to W0, fold, turn. In: to the fold, to W0, then W0 -> W2 in one move.
+  ASSERT_EQ(rig.driver.trajectories.size(), before + 7U);
+  const auto& last = rig.driver.trajectories.back();
+  EXPECT_LT((last.segments.front().from - w0).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((last.segments.back().to - w2).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.joints()->position - w2).cwiseAbs().maxCoeff(), 0.02);
+}
+
 TEST(ArmSkillsTest, AnAppleLostOnTheWayToTheBinIsAFailedPlaceAndTheArmStillComesBack) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
