@@ -722,6 +722,30 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
   planning::MoveResult move = planToPose(start, world_T_tcp, planning::PathSearch::kStraightOnly);
+  std::string along_line;
+  if (!move.planned() && move.status != planning::MoveStatus::kCancelled) {
+    // The straight joint move over several centimetres bows off the tool's line and was refused
+    // where 1 cm steps along it went through (orchard_row: 8 of 8 refused feels in three runs,
+    // then up to 13 steps of ~0.7 s each). Through IK points 1 cm apart along the line instead,
+    // each step checked, as far as they are free: one trajectory, stopped at the seal.
+    constexpr double kLineStepM = 0.01;
+    std::vector<core::JointVector6> path = planner_.alongLine(checker_, start, world_T_tcp, kLineStepM);
+    const int steps = std::max(1, static_cast<int>(std::ceil(
+                                      (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm() / kLineStepM)));
+    if (path.size() > 1) {
+      along_line = " (along the line, " + std::to_string(path.size() - 1) + " of " + std::to_string(steps) + " cm free; " +
+                   move.reason + ")";
+      core::JointVector6 velocity_limits;
+      for (int j = 0; j < 6; ++j) {
+        velocity_limits[j] = model_.joints()[static_cast<std::size_t>(j)].limits.velocity * config_.motion.velocity_scale;
+      }
+      move.status = planning::MoveStatus::kPlanned;
+      move.reason.clear();
+      move.direct = false;
+      move.path = std::move(path);
+      move.trajectory = planning::timeParameterize(move.path, velocity_limits, config_.motion.acceleration_rad_s2);
+    }
+  }
   if (move.planned() && !move.trajectory.segments.empty()) {
     // Slowed as a whole (every segment's times stretched alike), so the checked straight path
     // and the trapezoid's shape stay as planned.
@@ -734,6 +758,7 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
     }
   }
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
+  if (!along_line.empty()) timings_ += (timings_.empty() ? "" : "; ") + what.substr(0, what.find(" (")) + along_line;
   Motion m = move.planned() ? execute(move, move.path.back(), what, stop_when) : execute(move, start, what);
   plan_s_ = -1.0;
   return m;

@@ -917,6 +917,26 @@ MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, con
   return result;
 }
 
+std::vector<core::JointVector6> JointSpacePlanner::alongLine(const ArmCollisionChecker& checker,
+                                                             const core::JointVector6& start,
+                                                             const Eigen::Isometry3d& world_T_tip, double step_m) const {
+  if (!(step_m > 0.0) || !std::isfinite(step_m)) {
+    throw std::invalid_argument(fieldError("alongLine step_m", step_m, "positive and finite (m)"));
+  }
+  const Eigen::Vector3d from = (checker.worldTRoot() * model_.pose(start, config_.tip_frame)).translation();
+  const Eigen::Vector3d line = world_T_tip.translation() - from;
+  const int steps = std::max(1, static_cast<int>(std::ceil(line.norm() / step_m)));
+  std::vector<core::JointVector6> path{start};
+  for (int k = 1; k <= steps; ++k) {
+    Eigen::Isometry3d point = world_T_tip;
+    point.translation() = from + (static_cast<double>(k) / steps) * line;
+    const MoveResult step = planToPose(checker, path.back(), point, 1, PathSearch::kStraightOnly);
+    if (!step.planned()) break;
+    path.push_back(step.path.back());
+  }
+  return path;
+}
+
 MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                            const core::JointVector6& goal, std::uint32_t seed,
                                            PathSearch search) const {

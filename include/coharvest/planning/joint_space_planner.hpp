@@ -305,6 +305,13 @@ class JointSpacePlanner {
   [[nodiscard]] MoveResult planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                       const Eigen::Isometry3d& world_T_tip, std::uint32_t seed = 1,
                                       PathSearch search = PathSearch::kStraightOrRrt) const;
+  /// The tip carried along the straight line from where `start` puts it to `world_T_tip`'s
+  /// position (orientation as `world_T_tip`), through IK solutions every `step_m`, each nearest
+  /// the one before and reached by a checked straight joint move: `start` first, then as many
+  /// points as are free in a row (only `start` when the first is not). Over centimetres the
+  /// straight joint move between the ends bows off the line; these steps keep to it.
+  [[nodiscard]] std::vector<core::JointVector6> alongLine(const ArmCollisionChecker& checker, const core::JointVector6& start,
+                                                          const Eigen::Isometry3d& world_T_tip, double step_m) const;
   /// Move to a joint configuration.
   [[nodiscard]] MoveResult planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                         const core::JointVector6& goal, std::uint32_t seed = 1,

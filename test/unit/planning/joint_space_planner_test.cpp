@@ -250,6 +250,36 @@ TEST_F(JointSpacePlannerTest, ACoarseSearchStillReturnsOnlyDenselyCheckedPaths) 
   expectPathValid(checker, shipped.path, 10.0);
 }
 
+TEST_F(JointSpacePlannerTest, AlongLineKeepsTheTipOnTheLineAndStopsBeforeWhatIsOnIt) {
+  const JointSpacePlanner planner(model_);
+  const Eigen::Isometry3d start_tip = model_.pose(front_, "tcp");
+  // 12 cm sideways (the tool's x), orientation kept: clear of the ground the tool points at.
+  const Eigen::Vector3d sideways = start_tip.linear().col(0);
+  Eigen::Isometry3d target = start_tip;
+  target.translation() += 0.12 * sideways;
+  const ArmCollisionChecker open(model_, Eigen::Isometry3d::Identity(), WorldObstacles{});
+  const std::vector<JointVector6> path = planner.alongLine(open, front_, target, 0.01);
+  ASSERT_EQ(path.size(), 13U);
+  EXPECT_TRUE(path.front().isApprox(front_));
+  for (std::size_t i = 1; i < path.size(); ++i) {
+    const Eigen::Vector3d tip = model_.pose(path[i], "tcp").translation();
+    const Eigen::Vector3d on_line = start_tip.translation() + (static_cast<double>(i) / 12.0) * (target.translation() - start_tip.translation());
+    EXPECT_LT((tip - on_line).norm(), 1e-6) << "point " << i;
+    EXPECT_TRUE(open.checkMotion(path[i - 1], path[i]).valid) << "step " << i;
+  }
+  EXPECT_LT((model_.pose(path.back(), "tcp").translation() - target.translation()).norm(), 1e-6);
+  // A wall across the line 8 cm out: the points stop before the gripper reaches it.
+  WorldObstacles box;
+  box.boxes.push_back({translation(0, 0, 0), Eigen::Vector3d(0.01, 0.3, 0.3)});
+  box.boxes.front().world_T_box = start_tip;
+  box.boxes.front().world_T_box.translation() += 0.08 * sideways;
+  const ArmCollisionChecker blocked(model_, Eigen::Isometry3d::Identity(), box);
+  const std::vector<JointVector6> short_path = planner.alongLine(blocked, front_, target, 0.01);
+  ASSERT_GE(short_path.size(), 2U);
+  EXPECT_LT(short_path.size(), 9U);
+  for (std::size_t i = 1; i < short_path.size(); ++i) EXPECT_TRUE(blocked.checkMotion(short_path[i - 1], short_path[i]).valid);
+}
+
 TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeeded) {
   WorldObstacles obstacles;
   const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
