@@ -1363,17 +1363,24 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   // as it is), the first whose path keeps the apple clear of the mapped wood goes first.
   const std::vector<Eigen::Vector3d> pulls = pullDirections(-axis, centre, radius, config_.grasp.pull_back_m);
   const Eigen::Vector3d towards_shoulder = (shoulder - contact.translation()).normalized();
+  // Straight joint moves first, every pull of them; a detour only when none is free: the apple
+  // is no part of the arm's check here, and a detour swings it through what the arm went round
+  // (hil_camera_faults at af53474: apple B's seal gave way 0.4 s into a 2.1 s planned pull,
+  // pressed against a branch).
   Motion pull;
-  for (const double distance : {config_.grasp.pull_back_m, 0.66 * config_.grasp.pull_back_m, 0.4 * config_.grasp.pull_back_m}) {
-    for (const Eigen::Vector3d& direction : pulls) {
-      Eigen::Isometry3d back = contact;
-      back.translation() += direction * distance;
-      pull = moveToPose(back, "pull back " + fmt(back.translation()));
+  for (const planning::PathSearch search : {planning::PathSearch::kStraightOnly, planning::PathSearch::kStraightOrRrt}) {
+    for (const double distance : {config_.grasp.pull_back_m, 0.66 * config_.grasp.pull_back_m, 0.4 * config_.grasp.pull_back_m}) {
+      for (const Eigen::Vector3d& direction : pulls) {
+        Eigen::Isometry3d back = contact;
+        back.translation() += direction * distance;
+        pull = moveToPose(back, "pull back " + fmt(back.translation()), search);
+        if (pull.ok || pull.aborted || pull.planned) break;
+      }
+      if (pull.ok || pull.aborted || pull.planned) break;
+      const Eigen::Isometry3d back = lookAtPose(contact.translation() + towards_shoulder * distance, centre, reference);
+      pull = moveToPose(back, "pull back " + fmt(back.translation()), search);
       if (pull.ok || pull.aborted || pull.planned) break;
     }
-    if (pull.ok || pull.aborted || pull.planned) break;
-    const Eigen::Isometry3d back = lookAtPose(contact.translation() + towards_shoulder * distance, centre, reference);
-    pull = moveToPose(back, "pull back " + fmt(back.translation()));
     if (pull.ok || pull.aborted || pull.planned) break;
   }
   if (pull.aborted) return aborted(pull.reason);
