@@ -79,6 +79,13 @@ planning::CollisionCheckConfig collisionConfig(const ArmConfig& config) {
   return c;
 }
 
+/// The joint speeds the arm's trajectories are timed with: the URDF's limits times velocity_scale.
+core::JointVector6 velocityLimits(const core::RobotModel& model, const ArmConfig& config) {
+  core::JointVector6 limits;
+  for (int j = 0; j < 6; ++j) limits[j] = model.joints()[static_cast<std::size_t>(j)].limits.velocity * config.motion.velocity_scale;
+  return limits;
+}
+
 planning::JointSpacePlannerConfig plannerConfig(const ArmConfig& config) {
   planning::JointSpacePlannerConfig c;
   c.collision = collisionConfig(config);
@@ -643,8 +650,7 @@ std::optional<ArmSkills::Motion> ArmSkills::escapeInvalidStart(const std::string
   if (config_.home_q) escapes.emplace_back(*config_.home_q, "home_q");
 
   const std::string from = contact.describe();
-  core::JointVector6 velocity_limits;
-  for (int j = 0; j < 6; ++j) velocity_limits[j] = model_.joints()[static_cast<std::size_t>(j)].limits.velocity * config_.motion.velocity_scale;
+  const core::JointVector6 velocity_limits = velocityLimits(model_, config_);
   for (const auto& [goal, name] : escapes) {
     if (!escapeIsFree(start, goal, contact)) continue;
     planning::MoveResult move;
@@ -730,20 +736,15 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
     // each step checked, as far as they are free: one trajectory, stopped at the seal.
     constexpr double kLineStepM = 0.01;
     std::vector<core::JointVector6> path = planner_.alongLine(checker_, start, world_T_tcp, kLineStepM);
-    const int steps = std::max(1, static_cast<int>(std::ceil(
-                                      (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm() / kLineStepM)));
     if (path.size() > 1) {
-      along_line = " (along the line, " + std::to_string(path.size() - 1) + " of " + std::to_string(steps) + " cm free; " +
-                   move.reason + ")";
-      core::JointVector6 velocity_limits;
-      for (int j = 0; j < 6; ++j) {
-        velocity_limits[j] = model_.joints()[static_cast<std::size_t>(j)].limits.velocity * config_.motion.velocity_scale;
-      }
+      const double line_cm = 100.0 * (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm();
+      along_line = " (along the line, " + std::to_string(path.size() - 1) + " step(s) of at most 1 cm free of " +
+                   std::to_string(std::lround(line_cm)) + " cm; " + move.reason + ")";
       move.status = planning::MoveStatus::kPlanned;
       move.reason.clear();
       move.direct = false;
       move.path = std::move(path);
-      move.trajectory = planning::timeParameterize(move.path, velocity_limits, config_.motion.acceleration_rad_s2);
+      move.trajectory = planning::timeParameterize(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
     }
   }
   if (move.planned() && !move.trajectory.segments.empty()) {
