@@ -1025,12 +1025,13 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     };
     path = searchAt(config_.search_density);
     if (path.empty()) return result;
-    // What the coarse search passed may graze wood between its samples: search again, densely.
-    if (config_.search_density < 1.0 && !firstRefusal(checker, path).empty()) {
-      path = searchAt(1.0);
-      if (path.empty()) return result;
-    } else if (config_.search_density < 1.0) {
-      validated = true;
+    if (config_.search_density < 1.0) {
+      // What the coarse search passed may graze wood between its samples: search again, densely.
+      validated = firstRefusal(checker, path).empty();
+      if (!validated) {
+        path = searchAt(1.0);
+        if (path.empty()) return result;
+      }
     }
   }
 
