@@ -1,4 +1,4 @@
-// `coharvest topic echo` against a live publisher (transport_peer publish-all): for every
+// `coharvest topic echo` against a live publisher (transport_peer publish-all-now): for every
 // message type, what the tool prints is exactly the sample the peer sent. Runs inside
 // run_isolated.sh.
 #include <chrono>
@@ -23,8 +23,11 @@ using namespace std::chrono_literals;
 using testing::ChildProcess;
 using Json = nlohmann::ordered_json;
 
-// Generous: 17 participants discover each other on a loaded 2-core machine; only a hang
-// runs into it.
+// A hang guard only. The echoes start one at a time, each meeting the peer alone: an echo per
+// message type started at once (20 participants) once left the JointState echo deaf for 120 s
+// on CI's loaded 2-core machine, the peer's writer matched to it and its reader not matched
+// back (most likely a Fast DDS discovery stall among many participants starting together; a
+// harvest run has five).
 constexpr auto kPatience = 120s;
 
 std::unique_ptr<ChildProcess> startEcho(const std::string& topic, const std::vector<std::string>& extra) {
@@ -34,40 +37,32 @@ std::unique_ptr<ChildProcess> startEcho(const std::string& topic, const std::vec
 }
 
 TEST(TopicEchoTest, PrintsEveryMessageTypeExactlyAsPublished) {
-  // One echo per topic, all at once: the peer starts publishing once every topic is matched.
-  struct Expectation {
-    std::string name;
-    Json expected;
-    std::unique_ptr<ChildProcess> echo;
-  };
-  std::vector<Expectation> expectations;
+  ChildProcess peer({COHARVEST_TRANSPORT_PEER, "publish-all-now"});
+  ASSERT_TRUE(peer.waitForLine("publishing", kPatience));
+  int types = 0;
+  int checked = 0;
   forEachMessageType([&]<class Message>() {
-    expectations.push_back({std::string(MessageTraits<Message>::kName),
-                            toJson(testing::exchangeSample<Message>(testing::kExchangeSeed)),
-                            startEcho(testing::topicFor<Message>(), {"--json"})});
-  });
-  ChildProcess peer({COHARVEST_TRANSPORT_PEER, "publish-all"});
-  ASSERT_TRUE(peer.waitForLine("matched", kPatience));
-  for (Expectation& e : expectations) {
-    const auto line = e.echo->readLine(kPatience);
-    ASSERT_TRUE(line.has_value()) << e.name << ": echo printed nothing";
-    const Json printed = Json::parse(*line);
-    EXPECT_EQ(printed, e.expected) << e.name;
+    ++types;
+    const std::string name(MessageTraits<Message>::kName);
+    const auto echo = startEcho(testing::topicFor<Message>(), {"--json"});
+    const auto line = echo->readLine(kPatience);
+    if (!line.has_value()) {
+      ADD_FAILURE() << name << ": echo printed nothing";
+      return;
+    }
+    EXPECT_EQ(Json::parse(*line), toJson(testing::exchangeSample<Message>(testing::kExchangeSeed))) << name;
     // --count 1: nothing after the first message, and the tool exits (closes its output).
-    EXPECT_FALSE(e.echo->readLine(kPatience).has_value()) << e.name;
-  }
+    EXPECT_FALSE(echo->readLine(kPatience).has_value()) << name;
+    ++checked;
+  });
+  EXPECT_EQ(checked, types) << "of " << types << " message types";
 }
 
 TEST(TopicEchoTest, YamlOutputEndsEachMessageWithASeparator) {
   namespace m = coharvest_msgs::msg;
+  ChildProcess peer({COHARVEST_TRANSPORT_PEER, "publish-all-now"});
+  ASSERT_TRUE(peer.waitForLine("publishing", kPatience));
   auto echo = startEcho(testing::topicFor<m::ArmStatus>(), {});
-  ChildProcess peer({COHARVEST_TRANSPORT_PEER, "publish-all"});
-  // publish-all waits for every topic; give it the readers it needs.
-  std::vector<std::unique_ptr<ChildProcess>> others;
-  forEachMessageType([&]<class Message>() {
-    if (!std::is_same_v<Message, m::ArmStatus>) others.push_back(startEcho(testing::topicFor<Message>(), {"--json"}));
-  });
-  ASSERT_TRUE(peer.waitForLine("matched", kPatience));
   std::string yaml;
   while (true) {
     const auto line = echo->readLine(kPatience);

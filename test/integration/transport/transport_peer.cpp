@@ -1,5 +1,7 @@
 // The other process of the multi-process transport tests. Modes:
-//   publish-all      publish one sample of every message type on its topic, repeatedly
+//   publish-all      publish one sample of every message type on its topic, repeatedly,
+//                    once every topic has a subscriber
+//   publish-all-now  the same at once, subscribers or not (for readers that come one by one)
 //   publish-invalid  publish RgbdFrames with 5 joints (invalid), then valid JointStates
 //   heartbeat        publish Heartbeats every 250 ms on rt/liveliness_peer/heartbeat
 //   snapshot         publish one GraphSnapshot (transient local), then keep running
@@ -28,7 +30,7 @@ namespace {
   while (true) std::this_thread::sleep_for(1s);
 }
 
-void publishAll(t::Participant& participant) {
+void publishAll(t::Participant& participant, bool wait_for_subscribers) {
   std::vector<std::shared_ptr<void>> keep;
   std::vector<std::function<void()>> publish;
   std::vector<std::function<bool()>> matched;
@@ -40,10 +42,14 @@ void publishAll(t::Participant& participant) {
     publish.push_back([publisher, sample] { publisher->publish(*sample); });
     matched.push_back([publisher] { return publisher->matchedSubscribers() > 0; });
   });
-  for (const auto& is_matched : matched) {
-    while (!is_matched()) std::this_thread::sleep_for(10ms);
+  if (wait_for_subscribers) {
+    for (const auto& is_matched : matched) {
+      while (!is_matched()) std::this_thread::sleep_for(10ms);
+    }
+    std::cout << "matched" << std::endl;
+  } else {
+    std::cout << "publishing" << std::endl;
   }
-  std::cout << "matched" << std::endl;
   // Best-effort topics may lose a sample; repeating costs the reliable ones only duplicates.
   while (true) {
     for (const auto& send : publish) send();
@@ -95,14 +101,15 @@ void snapshot(t::Participant& participant) {
 
 int main(int argc, char** argv) {
   if (argc != 2) {
-    std::cerr << "usage: transport_peer publish-all|publish-invalid|heartbeat|snapshot\n";
+    std::cerr << "usage: transport_peer publish-all|publish-all-now|publish-invalid|heartbeat|snapshot\n";
     return 2;
   }
   const std::string mode = argv[1];
   t::ParticipantOptions options;
   options.name = "transport_peer." + mode;
   t::Participant participant(options);
-  if (mode == "publish-all") publishAll(participant);
+  if (mode == "publish-all") publishAll(participant, true);
+  if (mode == "publish-all-now") publishAll(participant, false);
   if (mode == "publish-invalid") publishInvalid(participant);
   if (mode == "heartbeat") heartbeat(participant);
   if (mode == "snapshot") snapshot(participant);
