@@ -401,11 +401,23 @@ void ArmSkills::recordWood(const PerceivedFrame& frame) {
   }
 }
 
+void ArmSkills::carry(const std::optional<planning::CarriedSphere>& carried) {
+  carried_ = carried;
+  checker_.setCarried(carried);
+}
+
 void ArmSkills::updateWoodObstacles() {
   const bool cores_changed = neighbour_applied_revision_ != neighbour_revision_;
   if (!wood_map_ && !cores_changed) return;
   // Where the arm stands is free, whatever a reading said: else the planner refuses to start.
-  if (wood_map_) wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
+  // So is where the apple it holds is (orchard_row seed 12: a PLACE whose start had the held
+  // apple touching mapped wood was refused, and so was every move after it for 200 s).
+  if (wood_map_) {
+    wood_map_->carveArm(model_, world_T_root_, currentJoints(), woodCarveMargin());
+    if (carried_ && carried_->link == "tcp") {
+      wood_map_->carveBall(poses_.worldTTcp(currentJoints()) * carried_->centre, carried_->radius + woodCarveMargin());
+    }
+  }
   if (wood_applied_ && !cores_changed && wood_map_->revision() == wood_applied_revision_ &&
       wood_target_ == wood_applied_target_) {
     return;
@@ -1476,12 +1488,12 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   // obstacles of the links. It sits on the cup's axis, its skin at the TCP. The wood round where
   // it hung stays out of the map (wood_target_), as for the links.
   struct PutDown {
-    planning::ArmCollisionChecker& checker;
-    ~PutDown() { checker.setCarried(std::nullopt); }
-  } put_down{checker_};
+    ArmSkills& skills;
+    ~PutDown() { skills.carry(std::nullopt); }
+  } put_down{*this};
   if (const std::optional<GripperReading> grip = driver_.gripper(); grip && grip->holding) {
     const double r = held_radius_m_ > 0.0 ? held_radius_m_ : kUnknownAppleRadiusM;
-    checker_.setCarried(planning::CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, r), r, "the held apple"});
+    carry(planning::CarriedSphere{"tcp", Eigen::Vector3d(0.0, 0.0, r), r, "the held apple"});
   }
   Motion to_bin;
   // The configurations PLACE stepped back through before it could turn to the bin, in order.
@@ -1543,12 +1555,44 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       if (!from_node) {
         const Motion out = moveToJoints(node, "out of the tree the way the cup came in", planning::PathSearch::kStraightOnly);
         if (out.aborted) return aborted(out.reason);
-        if (out.ok) {
+        if (!out.ok && step_refused.empty()) step_refused = out.reason;
+        // The one straight joint move to the node leaves the way the cup came in, through what
+        // the approach went round or the camera mapped since; the approach's own moves do not
+        // (their sweep is carved above). From each point the arm reaches, the straight move to
+        // the point of them nearest the node that the checker passes. orchard_row seed 11: out
+        // refused 1 % of the way, the fold too, the detour planned to the bin from in the canopy
+        // swept the held apple through five others.
+        std::vector<core::JointVector6> retraced;
+        bool at_node = out.ok;
+        if (!out.ok && !out.planned) {
+          const std::vector<core::JointVector6> way_out(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1),
+                                                        trail.end());  // the node first
+          std::size_t reached = way_out.size();
+          while (reached > 0) {
+            updateOtherArm();
+            updateWoodObstacles();
+            const core::JointVector6 here = currentJoints();
+            std::optional<std::size_t> to;
+            for (std::size_t j = 0; j < reached && !to; ++j) {
+              if ((way_out[j] - here).cwiseAbs().maxCoeff() >= 1e-3 && checker_.checkMotion(here, way_out[j]).valid) to = j;
+            }
+            if (!to) break;
+            const Motion step = moveToJoints(way_out[*to], "out of the tree along the approach's own moves",
+                                             planning::PathSearch::kStraightOnly);
+            if (step.aborted) return aborted(step.reason);
+            if (!step.ok) break;
+            reached = *to;
+            if (reached > 0) retraced.push_back(way_out[reached]);
+          }
+          at_node = reached == 0;
+        }
+        if (at_node) {
+          // Back in, the arm returns to the node: the points on the way out stay behind.
           backed.push_back(node);
           next = approach_began_ - 1;
           from_node = true;
-        } else if (step_refused.empty()) {
-          step_refused = out.reason;
+        } else {
+          backed.insert(backed.end(), retraced.begin(), retraced.end());
         }
       }
     }
@@ -1631,7 +1675,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   const std::optional<GripperReading> carried = driver_.gripper();
   const bool lost = carried && !carried->holding;
   driver_.setVacuum(false);
-  checker_.setCarried(std::nullopt);
+  carry(std::nullopt);
   if (!lost) {
     const std::optional<bool> released = waitForGripper(driver_, abort_, false, config_.grasp.grip_timeout_s);
     if (!released) return aborted("place: aborted while releasing");

@@ -220,15 +220,25 @@ std::size_t WoodMap::carvePostures(const core::RobotModel& model, const Eigen::I
     const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
     for (const LinkShape& s : shapes) placed.push_back({s.shape, world_T_root * poses[s.link] * s.shape->origin, s.reach});
   }
+  return keepOnly([&](const Eigen::Vector3d& c) {
+    return std::none_of(placed.begin(), placed.end(), [&](const Placed& p) {
+      return (c - p.world_T_shape.translation()).norm() <= p.reach &&
+             insideShape(*p.shape, p.world_T_shape, c, margin_m);
+    });
+  });
+}
+
+std::size_t WoodMap::carveBall(const Eigen::Vector3d& centre, double radius_m) {
+  if (map_.empty()) return 0;
+  return keepOnly([&](const Eigen::Vector3d& c) { return (c - centre).norm() > radius_m; });
+}
+
+std::size_t WoodMap::keepOnly(const std::function<bool(const Eigen::Vector3d&)>& keep) {
   const std::vector<Eigen::Vector3d> centres = map_.voxelCentres();
   std::vector<Eigen::Vector3d> kept;
   kept.reserve(centres.size());
   for (const Eigen::Vector3d& c : centres) {
-    const bool inside = std::any_of(placed.begin(), placed.end(), [&](const Placed& p) {
-      return (c - p.world_T_shape.translation()).norm() <= p.reach &&
-             insideShape(*p.shape, p.world_T_shape, c, margin_m);
-    });
-    if (!inside) kept.push_back(c);
+    if (keep(c)) kept.push_back(c);
   }
   const std::size_t removed = centres.size() - kept.size();
   if (removed == 0) return 0;

@@ -210,6 +210,8 @@ class ArmSkills {
   /// cores of the apples beside it when any of these changed since the last plan, after
   /// carving out the arm where it stands.
   void updateWoodObstacles();
+  /// Holds `carried` as part of the arm, for the checker and the map carving (nullopt: nothing).
+  void carry(const std::optional<planning::CarriedSphere>& carried);
   /// The apples `frame` placed by depth, but the target (`target`, nullptr when hidden): each
   /// one's core (grasp.neighbour_core_share of its radius) an obstacle of the approach's moves.
   void setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target);
@@ -248,6 +250,8 @@ class ArmSkills {
   core::CameraIntrinsics intrinsics_;
   ObservationSink sink_;
   PictureSink connect_pictures_;
+  /// What the arm holds as part of itself (the checker's carried sphere), for carving the map.
+  std::optional<planning::CarriedSphere> carried_;
   CameraPoseModel poses_;
   Eigen::Isometry3d tcp_T_camera_;
   Eigen::Isometry3d world_T_root_;

@@ -2,6 +2,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -90,6 +91,9 @@ class WoodMap {
   /// Returns the number of voxels removed.
   std::size_t carveArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
                        double margin_m);
+  /// Removes the voxels whose centres lie within `radius_m` of `centre` (world): what the arm
+  /// holds is where it is, as the links are. Returns the number removed.
+  std::size_t carveBall(const Eigen::Vector3d& centre, double radius_m);
   /// The same along a joint path the arm has travelled (straight segments between the given
   /// postures), sampled no coarser than `max_step_rad` in any joint: the links swept it, so it
   /// is not wood either. Throws std::invalid_argument unless max_step_rad > 0.
@@ -111,6 +115,8 @@ class WoodMap {
  private:
   std::size_t carvePostures(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                             const std::vector<Eigen::VectorXd>& postures, double margin_m);
+  /// Keeps the voxels whose centres `keep` accepts; returns how many went.
+  std::size_t keepOnly(const std::function<bool(const Eigen::Vector3d&)>& keep);
 
   WoodMapConfig config_;
   planning::OccupancyMap map_;

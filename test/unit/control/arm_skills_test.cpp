@@ -804,6 +804,53 @@ TEST(ArmSkillsTest, PlaceLeavesTheTreeTheWayTheCupCameInAndEndsAtTheNodeTheAppro
   EXPECT_FALSE(rig.driver.gripper()->holding);
 }
 
+TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  const core::JointVector6 node = config.initial_q;
+  const auto seals = [](const CameraPoseModel& poses) {
+    return [&poses](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  };
+  // Where the pick leaves the arm with nothing in the way.
+  core::JointVector6 picked;
+  {
+    Rig free_rig(config);
+    free_rig.perception.apples = {kAppleA};
+    const CameraPoseModel poses(free_rig.model, free_rig.config.world_T_base);
+    free_rig.driver.seals = seals(poses);
+    ASSERT_TRUE(free_rig.skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded());
+    picked = free_rig.driver.joints()->position;
+  }
+  // A post where the camera passes half-way along the straight joint move between the node and
+  // there: the approach goes round it, the straight way out would meet it.
+  const CameraPoseModel poses(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf")), config.world_T_base);
+  ArmConfig::FixedBox post;
+  post.name = "a post";
+  post.centre = poses.worldTCamera(node + 0.5 * (picked - node)).translation();
+  post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+  ASSERT_GT((post.centre - kAppleA).norm(), 0.1);
+  config.fixed_boxes.push_back(post);
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = seals(poses);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded());
+  const std::size_t before = rig.driver.trajectories.size();
+  const SkillOutcome outcome = rig.skills.run(ArmTask{2, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  // Out through the approach's own waypoints (the first move ends short of the node), to the
+  // node, and back there at the end.
+  ASSERT_GT(rig.driver.trajectories.size(), before + 2);
+  EXPECT_GT((rig.driver.trajectories[before].segments.back().to - node).cwiseAbs().maxCoeff(), 0.02);
+  const bool reached_node_first = std::any_of(
+      rig.driver.trajectories.begin() + static_cast<std::ptrdiff_t>(before),
+      rig.driver.trajectories.end() - 1,
+      [&](const planning::JointTrajectory& t) { return (t.segments.back().to - node).cwiseAbs().maxCoeff() < 1e-6; });
+  EXPECT_TRUE(reached_node_first);
+  EXPECT_NE(outcome.reason.find("at the node the approach began from"), std::string::npos) << outcome.reason;
+  EXPECT_LT((rig.driver.joints()->position - node).cwiseAbs().maxCoeff(), 0.02);
+}
+
 TEST(ArmSkillsTest, PlaceFoldsWithEveryJointTheShortWayRound) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);

@@ -180,6 +180,39 @@ TEST(ArmSkillsWoodTest, PlaceBacksOutTheWayItCameWhenTheStraightMoveToTheBinIsBl
   EXPECT_LT((rig.driver.joints()->position - left).cwiseAbs().maxCoeff(), 0.02);
 }
 
+TEST(ArmSkillsWoodTest, APlaceThatBeginsWithTheHeldAppleInMappedWoodClearsWhereTheAppleIsAndGoes) {
+  ArmConfig config = graspConfig(true);
+  config.bin_drop_xyz = kDrop;
+  const CameraPoseModel poses(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf")), config.world_T_base);
+  // An apple the arm did not measure is taken to be 4.25 cm in radius, its skin at the TCP.
+  constexpr double kRadius = 0.0425;
+  const Eigen::Isometry3d tcp = poses.worldTTcp(config.initial_q);
+  const Eigen::Vector3d held = tcp * Eigen::Vector3d(0.0, 0.0, kRadius);
+  // Seen from RETREAT's pose (too near for the D435 from the pose itself), bark runs through
+  // the middle of where the held apple will hang.
+  Eigen::Isometry3d back = Eigen::Isometry3d::Identity();
+  back.translation() = -config.grasp.retreat_m * tcp.linear().col(2);
+  const Eigen::Vector3d in_camera = (back * poses.worldTCamera(config.initial_q)).inverse() * held;
+  WoodRig rig(config, static_cast<std::uint16_t>(std::lround(in_camera.z() * 1000.0)), 0);
+  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kRetreat, {}, std::nullopt, 0.0}).succeeded());
+  const Eigen::Vector3d from = poses.worldTTcp(rig.driver.joints()->position).translation();
+  ASSERT_TRUE(rig.skills.run(ArmTask{2, SkillKind::kMoveAlong, {from}, std::nullopt, 0.0}).succeeded());
+  ASSERT_TRUE(rig.skills.run(ArmTask{3, SkillKind::kMoveAlong, {tcp.translation()}, std::nullopt, 0.0}).succeeded());
+  const WoodMap* map = rig.skills.woodMap();
+  ASSERT_NE(map, nullptr);
+  const auto inside = [&] {
+    const std::vector<Eigen::Vector3d> voxels = map->map().voxelCentres();
+    return std::count_if(voxels.begin(), voxels.end(), [&](const Eigen::Vector3d& v) { return (v - held).norm() < kRadius; });
+  };
+  ASSERT_GT(inside(), 0);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  EXPECT_EQ(outcome.reason.find("start invalid"), std::string::npos) << outcome.reason;
+  EXPECT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_EQ(inside(), 0);
+}
+
 TEST(ArmSkillsWoodTest, PlaceGoesStraightToTheBinWhenNothingIsInTheWay) {
   InAndOutRig in(kDrop, std::nullopt);
   const std::size_t sent = in.rig.driver.trajectories.size();

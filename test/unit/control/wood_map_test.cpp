@@ -227,6 +227,27 @@ TEST(WoodMap, CarvingRemovesOnlyWhatTheArmOverlaps) {
   EXPECT_EQ(map.carveArm(model, world_T_root, q, 0.02), 0U);  // nothing left there
 }
 
+TEST(WoodMap, CarvingABallRemovesTheVoxelsWhoseCentresLieInIt) {
+  WoodMap map;
+  const SyntheticFrame f;
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {f.apple_box});
+  const Eigen::Vector3d on_bar(0.0, 0.2, 0.6);
+  ASSERT_TRUE(map.occupied(on_bar));
+  const std::vector<Eigen::Vector3d> all = map.map().voxelCentres();
+  const auto within = [&](double r) {
+    return static_cast<std::size_t>(std::count_if(all.begin(), all.end(), [&](const Eigen::Vector3d& v) { return (v - on_bar).norm() <= r; }));
+  };
+  ASSERT_GT(within(0.05), 0U);
+  ASSERT_LT(within(0.05), all.size());
+  const std::uint64_t revision = map.revision();
+  EXPECT_EQ(map.carveBall(on_bar, 0.05), within(0.05));
+  EXPECT_EQ(map.size(), all.size() - within(0.05));
+  EXPECT_FALSE(map.occupied(on_bar));
+  EXPECT_NE(map.revision(), revision);
+  for (const Eigen::Vector3d& v : map.map().voxelCentres()) EXPECT_GT((v - on_bar).norm(), 0.05);
+  EXPECT_EQ(map.carveBall(on_bar, 0.05), 0U);
+}
+
 TEST(WoodMap, CarvingASweepRemovesWhatTheLinksPassedThroughOnTheWay) {
   const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
   WoodMap map;
