@@ -262,7 +262,8 @@ bool isArmStateFailure(std::string_view reason) {
 
 bool approachHasNoPose(std::string_view reason) {
   auto has = [&](std::string_view phrase) { return reason.find(phrase) != std::string_view::npos; };
-  return reason.starts_with("pre-grasp ") && (has(": goal invalid") || has(": no IK solution")) && !has("the other arm");
+  return (reason.starts_with("pre-grasp ") || reason.starts_with("contact ")) &&
+         (has(": goal invalid") || has(": no IK solution")) && !has("the other arm") && !has("the core of the apple");
 }
 
 std::optional<int> blockedWaypointOf(std::string_view reason) {

@@ -140,10 +140,12 @@ struct CommandReport {
 /// stopped short against something its plan did not know of), else nullopt.
 [[nodiscard]] std::optional<int> blockedWaypointOf(std::string_view reason);
 
-/// An approach refused before it moved because no pre-grasp pose had a free IK solution on any
-/// approach axis ("pre-grasp (x, y, z): goal invalid ..." or "...: no IK solution ..."), and not
-/// for the other arm standing there ("the other arm"): the same apple with the same tree refuses
-/// the same way, so a retry only costs the traverse to it.
+/// An approach refused because no pre-grasp pose had a free IK solution on any approach axis
+/// ("pre-grasp (x, y, z): goal invalid ..." or "...: no IK solution ..."), or the contact pose
+/// on the axis it took had none ("contact (x, y, z): ..."), and not for the other arm or a
+/// neighbouring apple's core standing there (both go away): the same apple with the same tree
+/// refuses the same way, so a retry only costs the traverse to it (orchard_row seeds 11 and 13:
+/// four contact refusals retried, each refused again at the same pose within 1 mm).
 [[nodiscard]] bool approachHasNoPose(std::string_view reason);
 
 struct CoordinatorConfig {

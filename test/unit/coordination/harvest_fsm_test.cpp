@@ -425,11 +425,16 @@ TEST_F(HarvestFsmTest, AnApproachWithNoPreGraspPoseIsAbandonedAtOnceOneTheOtherA
   EXPECT_NE(coordinator_->currentTarget(), 1U);
 }
 
-TEST(ApproachHasNoPose, OnlyARefusedPreGraspThatIsNotTheOtherArms) {
+TEST(ApproachHasNoPose, OnlyARefusedPreGraspOrContactPoseThatNoOtherArmOrAppleStandsIn) {
   EXPECT_TRUE(approachHasNoPose("pre-grasp (0, 0, 1): no IK solution within the joint limits"));
   EXPECT_TRUE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (wrist_1_link touches the tree (wood map, 9 voxels))"));
   EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): no path found (RRT-Connect found no path)"));
-  EXPECT_FALSE(approachHasNoPose("contact (0, 0, 1): goal invalid (gripper_link touches the tree)"));
+  EXPECT_TRUE(approachHasNoPose("contact (0, 0, 1): goal invalid (gripper_link touches the tree)"));
+  EXPECT_TRUE(approachHasNoPose("contact (0, 0, 1): no IK solution (no IK solution within the joint limits)"));
+  EXPECT_FALSE(approachHasNoPose(
+      "contact (0, 0, 1): goal invalid (gripper_link touches the core of the apple at (0.1, 0, 1))"));
+  EXPECT_FALSE(approachHasNoPose("contact (0, 0, 1): no path found (the straight move is refused 40 % of the way)"));
+  EXPECT_FALSE(approachHasNoPose("grasp: the cup did not seal within 2 s at (0, 0, 1)"));
   EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (gripper_link touches the other arm's forearm_link)"));
   EXPECT_FALSE(approachHasNoPose("waypoint 1/2 (0, 0, 1): goal invalid"));
 }
