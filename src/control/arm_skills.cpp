@@ -527,6 +527,9 @@ SkillOutcome ArmSkills::aborted(std::string reason) {
 // A joint this far from its goal when the move should long be over was stopped by contact; a
 // tracking or settling problem leaves errors of the order of arrival_tolerance_rad.
 constexpr double kBlockedErrorRad = 0.1;
+// Still, by the joint velocities, for this long while that far behind the trajectory: blocked.
+constexpr double kStuckVelocityRadS = 0.05;
+constexpr double kStuckForS = 0.5;
 
 ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
                                      const std::string& what, const std::function<bool()>& stop_when) {
@@ -542,6 +545,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   const double duration = move.trajectory.segments.empty() ? 0.0 : move.trajectory.duration();
   if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
   const double deadline = start + duration + config_.motion.settle_timeout_s;
+  double stuck_since = -1.0;  // sim time the arm first stood still far behind the trajectory; < 0: it has not
   while (true) {
     if (abort_.load()) {
       m.aborted = true;
@@ -550,6 +554,28 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       return m;
     }
     const std::optional<JointReading> j = driver_.joints();
+    // An arm that stands still far behind where the trajectory has it has met something the
+    // plan did not know of: waiting out the rest of the trajectory and the settle timeout
+    // only pushes on it (orchard_row seed 12: two feels for the skin blocked 8.9 s each).
+    if (j && duration > 0.0 && j->stamp_s < start + duration) {
+      const double lag =
+          (move.trajectory.sample(std::max(0.0, j->stamp_s - start)).position - j->position).cwiseAbs().maxCoeff();
+      const bool still = j->velocity_known && j->velocity.cwiseAbs().maxCoeff() <= kStuckVelocityRadS;
+      if (lag > kBlockedErrorRad && still) {
+        if (stuck_since < 0.0) stuck_since = j->stamp_s;
+      } else {
+        stuck_since = -1.0;
+      }
+    }
+    if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) {
+      driver_.holdPosition(j->position);
+      std::ostringstream s;
+      s << what << ": blocked: the arm stopped " << (j->position - goal).cwiseAbs().maxCoeff()
+        << " rad short of the goal after " << driver_.now() - start << " s (it met something the plan did not know of)";
+      m.reason = s.str();
+      extendTrail(j->position);
+      return m;
+    }
     if (j && stop_when && stop_when()) {
       driver_.holdPosition(j->position);
       m.ok = true;

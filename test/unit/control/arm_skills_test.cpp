@@ -1062,8 +1062,13 @@ TEST(ArmSkillsTest, AMoveStoppedShortByAnUnknownObstacleFailsAsBlockedAndStopsPu
   const int holds_before = rig.driver.holds;
   const SkillOutcome outcome = rig.skills.run(ArmTask{13, SkillKind::kScan, {}, std::nullopt, 0.0});
   // The scan goes on past an unreachable viewpoint; the blocked one is named in the reason.
-  EXPECT_NE(outcome.reason.find("blocked: the arm stopped"), std::string::npos) << outcome.reason;
+  const std::size_t blocked = outcome.reason.find("blocked: the arm stopped");
+  ASSERT_NE(blocked, std::string::npos) << outcome.reason;
   EXPECT_GT(rig.driver.holds, holds_before);  // it stopped pushing into the obstacle
+  // Half a second after it stood still, not after the trajectory and the settle timeout ran out.
+  const std::size_t after = outcome.reason.find(" after ", blocked);
+  ASSERT_NE(after, std::string::npos) << outcome.reason;
+  EXPECT_LT(std::stod(outcome.reason.substr(after + 7)), rig.config.motion.settle_timeout_s) << outcome.reason;
 }
 
 TEST(ArmSkillsTest, AbortStopsTheArmMidMoveAndEndsAborted) {
