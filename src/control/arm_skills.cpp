@@ -546,6 +546,18 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
   const double deadline = start + duration + config_.motion.settle_timeout_s;
   double stuck_since = -1.0;  // sim time the arm first stood still far behind the trajectory; < 0: it has not
+  // Far short of a goal that the plan says is free: the arm ran into something the plan did not
+  // know (a branch). Stop pushing; retrying the same move meets it again, so the coordinator
+  // counts this against the target, not against the arm.
+  const auto blocked = [&](const JointReading& at, double after_s) {
+    driver_.holdPosition(at.position);
+    std::ostringstream s;
+    s << what << ": blocked: the arm stopped " << (at.position - goal).cwiseAbs().maxCoeff()
+      << " rad short of the goal after " << after_s << " s (it met something the plan did not know of)";
+    m.reason = s.str();
+    extendTrail(at.position);
+    return m;
+  };
   while (true) {
     if (abort_.load()) {
       m.aborted = true;
@@ -567,15 +579,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
         stuck_since = -1.0;
       }
     }
-    if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) {
-      driver_.holdPosition(j->position);
-      std::ostringstream s;
-      s << what << ": blocked: the arm stopped " << (j->position - goal).cwiseAbs().maxCoeff()
-        << " rad short of the goal after " << driver_.now() - start << " s (it met something the plan did not know of)";
-      m.reason = s.str();
-      extendTrail(j->position);
-      return m;
-    }
+    if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) return blocked(*j, driver_.now() - start);
     if (j && stop_when && stop_when()) {
       driver_.holdPosition(j->position);
       m.ok = true;
@@ -604,18 +608,10 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     }
     if (driver_.now() >= deadline) {
       const double error = j ? (j->position - goal).cwiseAbs().maxCoeff() : std::numeric_limits<double>::infinity();
+      if (j && error > kBlockedErrorRad) return blocked(*j, duration + config_.motion.settle_timeout_s);
       std::ostringstream s;
-      if (j && error > kBlockedErrorRad) {
-        // Far short of a goal that the plan says is free: the arm ran into something the plan
-        // did not know (a branch). Stop pushing; retrying the same move meets it again, so the
-        // coordinator counts this against the target, not against the arm.
-        driver_.holdPosition(j->position);
-        s << what << ": blocked: the arm stopped " << error << " rad short of the goal after "
-          << duration + config_.motion.settle_timeout_s << " s (it met something the plan did not know of)";
-      } else {
-        s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
-          << " s (largest joint error " << error << " rad)";
-      }
+      s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
+        << " s (largest joint error " << error << " rad)";
       m.reason = s.str();
       if (j) extendTrail(j->position);  // somewhere on the segment it was sent along
       return m;
