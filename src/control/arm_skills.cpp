@@ -124,6 +124,19 @@ core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::Jo
   return out;
 }
 
+Eigen::Isometry3d turnedWithThePan(const Eigen::Isometry3d& world_T_tcp, const Eigen::Vector3d& drop_world,
+                                   const Eigen::Isometry3d& world_T_base) {
+  const Eigen::Vector3d from = world_T_base.inverse() * world_T_tcp.translation();
+  const Eigen::Vector3d to = world_T_base.inverse() * drop_world;
+  const double turn = std::atan2(to.y(), to.x()) - std::atan2(from.y(), from.x());
+  const Eigen::Matrix3d about_base_z =
+      world_T_base.linear() * Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()).toRotationMatrix() * world_T_base.linear().transpose();
+  Eigen::Isometry3d out = world_T_tcp;
+  out.linear() = about_base_z * world_T_tcp.linear();
+  out.translation() = drop_world;
+  return out;
+}
+
 std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
                                              const core::RobotModel& model) {
   core::JointVector6 configured = fold_q;
@@ -1655,9 +1668,14 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       }
       if (!aborted_why.empty()) return aborted(aborted_why);
       if (folded) {
-        Eigen::Isometry3d folded_drop = poses_.worldTTcp(*folded);
-        folded_drop.translation() = *config_.bin_drop_xyz;
+        const Eigen::Isometry3d folded_drop = turnedWithThePan(poses_.worldTTcp(*folded), *config_.bin_drop_xyz, config_.world_T_base);
         to_bin = moveToPose(folded_drop, what, planning::PathSearch::kStraightOnly);
+        if (!to_bin.planned && !to_bin.aborted) {
+          // The fold's own orientation, as before the drop turned with the pan.
+          Eigen::Isometry3d as_folded = poses_.worldTTcp(*folded);
+          as_folded.translation() = *config_.bin_drop_xyz;
+          to_bin = moveToPose(as_folded, what, planning::PathSearch::kStraightOnly);
+        }
         if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) to_bin = moveToPose(drop, what);
       }

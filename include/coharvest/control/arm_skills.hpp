@@ -98,6 +98,13 @@ struct ScanView {
 [[nodiscard]] core::JointVector6 sameTurnsAs(const core::JointVector6& posture, const core::JointVector6& from,
                                              const core::RobotModel& model);
 
+/// `world_T_tcp` moved to `drop_world` and turned about the base's vertical axis as far as the
+/// shoulder pan turns to get there: the tool as the pan alone would carry it, so that the turn to
+/// the bin leaves the wrists where the fold put them (kept in the world instead, they turned back
+/// as far as the pan turned, and more where the cup was tilted).
+[[nodiscard]] Eigen::Isometry3d turnedWithThePan(const Eigen::Isometry3d& world_T_tcp, const Eigen::Vector3d& drop_world,
+                                                 const Eigen::Isometry3d& world_T_base);
+
 /// The postures PLACE may fold into from `from`, in the order tried: `fold_q` at `from`'s
 /// shoulder pan with every joint the short way round (sameTurnsAs); the same with wrist 1, wrist
 /// 2, then both turned the long way round (within the limits); `fold_q` as configured. Each is

@@ -892,6 +892,26 @@ TEST(ArmSkillsFoldTest, PosturesAreTheShortWayThenAWristTheLongWayThenAsConfigur
   EXPECT_LT((postures[4] - configured).cwiseAbs().maxCoeff(), 1e-12);
 }
 
+TEST(ArmSkillsFoldTest, TheDropTurnsTheToolAsThePanAloneWould) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const ArmConfig config = graspConfig();
+  const CameraPoseModel poses(model, config.world_T_base);
+  const core::JointVector6 folded = deg(-20.0, -113.6, 103.9, -62.8, -126.4, 270.0);
+  for (const double pan_deg : {-95.0, -40.0, 30.0}) {
+    core::JointVector6 turned = folded;
+    turned[0] = pan_deg * kDeg;
+    const Eigen::Isometry3d there = poses.worldTTcp(turned);
+    const Eigen::Isometry3d drop = turnedWithThePan(poses.worldTTcp(folded), there.translation(), config.world_T_base);
+    EXPECT_LT((drop.translation() - there.translation()).norm(), 1e-12);
+    EXPECT_LT((drop.linear() - there.linear()).norm(), 1e-9) << "pan " << pan_deg << " deg";
+  }
+  // A drop further out or lower keeps the turned orientation: the rest of the arm only reaches.
+  core::JointVector6 turned = folded;
+  turned[0] = -95.0 * kDeg;
+  const Eigen::Vector3d lower = poses.worldTTcp(turned).translation() + Eigen::Vector3d(0.0, 0.0, -0.2);
+  EXPECT_LT((turnedWithThePan(poses.worldTTcp(folded), lower, config.world_T_base).linear() - poses.worldTTcp(turned).linear()).norm(), 1e-9);
+}
+
 TEST(ArmSkillsFoldTest, SomePostureFoldsFreeFromNearlyEveryPickWhereTheConfiguredOneOftenMeetsTheWrist) {
   // Random valid picks in front of the Grasp arm (ground only): the straight move into the
   // configured fold self-collides from about two in five; one of foldPostures' is free from
