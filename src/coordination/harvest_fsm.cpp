@@ -254,7 +254,9 @@ bool isArmStateFailure(std::string_view reason) {
     return true;
   }
   // The first leg goes to a green node the arm has stood at: planning it can only fail from
-  // where the arm is now. Later legs or the approach failing may be the target's doing.
+  // where the arm is now, unless the node itself has no free pose any more. Later legs or the
+  // approach failing may be the target's doing.
+  if (unreachableWaypointOf(reason)) return false;
   const bool first_leg = reason.starts_with("waypoint 1/");
   return first_leg && (has(": no IK solution") || has(": goal invalid") || has(": no path found") ||
                        has(": validation failed"));
@@ -269,6 +271,20 @@ bool approachHasNoPose(std::string_view reason) {
 std::optional<int> blockedWaypointOf(std::string_view reason) {
   constexpr std::string_view kPrefix = "waypoint ";
   if (!reason.starts_with(kPrefix) || reason.find(": blocked: ") == std::string_view::npos) return std::nullopt;
+  int k = 0;
+  std::size_t i = kPrefix.size();
+  for (; i < reason.size() && reason[i] >= '0' && reason[i] <= '9' && k < 100000; ++i) k = 10 * k + (reason[i] - '0');
+  if (i == kPrefix.size() || i >= reason.size() || reason[i] != '/' || k < 1) return std::nullopt;
+  return k;
+}
+
+std::optional<int> unreachableWaypointOf(std::string_view reason) {
+  constexpr std::string_view kPrefix = "waypoint ";
+  if (!reason.starts_with(kPrefix)) return std::nullopt;
+  // The waypoint's own goal, not a later part of the text: "waypoint K/N (x, y, z): goal invalid".
+  const std::size_t close = reason.find("): ");
+  if (close == std::string_view::npos || reason.substr(close + 3).rfind("goal invalid", 0) != 0) return std::nullopt;
+  if (reason.find("the other arm") != std::string_view::npos) return std::nullopt;  // it moves on
   int k = 0;
   std::size_t i = kPrefix.size();
   for (; i < reason.size() && reason[i] >= '0' && reason[i] <= '9' && k < 100000; ++i) k = 10 * k + (reason[i] - '0');
@@ -720,6 +736,18 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
         return;
       }
       // Waypoint K is path node K (node 0 is where the arm stood): the leg from node K - 1.
+      if (report != nullptr && report->unreachable_waypoint) {
+        // The way was at fault, not the apple: paths go round the node from now on. Waypoints
+        // are the path's nodes between the arm's and the target (with none, the arm was sent to
+        // its own node, which no path can go round); a node found unreachable twice counts
+        // against the apple after all, or the same command would go out for ever.
+        const auto k = static_cast<std::size_t>(*report->unreachable_waypoint);
+        if (target_path_.size() > 2 && k + 1 < target_path_.size() && unreachable_nodes_.insert(target_path_[k]).second) {
+          target_ = kNoNode;
+          target_path_.clear();
+          return;
+        }
+      }
       if (report != nullptr && report->blocked_waypoint &&
           static_cast<std::size_t>(*report->blocked_waypoint) < target_path_.size()) {
         const NodeId a = target_path_[static_cast<std::size_t>(*report->blocked_waypoint) - 1];
@@ -826,6 +854,13 @@ std::optional<planning::GraphPath> HarvestCoordinator::chooseTarget() const {
     return std::nullopt;
   }
   const HarvestProgress& progress = journal_.progress();
+  // Round what MOVE_ALONGs found blocked or unreachable, when there is any.
+  planning::AppleGraph::LegFilter avoid;
+  if (!blocked_legs_.empty() || !unreachable_nodes_.empty()) {
+    avoid = [this](NodeId from, NodeId to) {
+      return unreachable_nodes_.count(to) == 0 && blocked_legs_.count({std::min(from, to), std::max(from, to)}) == 0;
+    };
+  }
   std::optional<planning::GraphPath> best;
   for (const planning::GraphNode& node : graph.nodes()) {
     const bool candidate =
@@ -834,12 +869,7 @@ std::optional<planning::GraphPath> HarvestCoordinator::chooseTarget() const {
       continue;
     }
     // Nearest by path cost first: the seed paper's aim is the least average time per apple.
-    planning::GraphPath path = graph.shortestPath(node.id);
-    bool blocked = false;
-    for (std::size_t i = 1; i < path.nodes.size() && !blocked; ++i) {
-      blocked = blocked_legs_.count({std::min(path.nodes[i - 1], path.nodes[i]), std::max(path.nodes[i - 1], path.nodes[i])}) > 0;
-    }
-    if (blocked) continue;
+    planning::GraphPath path = graph.shortestPath(node.id, avoid);
     if (path.status == planning::PathStatus::kFound && (!best || path.length_m < best->length_m)) {
       best = std::move(path);
     }

@@ -805,7 +805,9 @@ std::vector<NodeId> AppleGraph::loneNodes() const {
   return lone;
 }
 
-GraphPath AppleGraph::shortestPath(NodeId target) const {
+GraphPath AppleGraph::shortestPath(NodeId target) const { return shortestPath(target, LegFilter{}); }
+
+GraphPath AppleGraph::shortestPath(NodeId target, const LegFilter& allowed) const {
   static_cast<void>(node(target));
   GraphPath path;
   if (grasp_arm_node_ == kNoNode) {
@@ -852,9 +854,21 @@ GraphPath AppleGraph::shortestPath(NodeId target) const {
   scratch.reset(nodes_.size());
   NodeState* const states = scratch.states.data();
   const double width = index.minWeight() / 2.0;
-  // The ring must hold every bucket the longest edge can reach, and bucket numbers must stay
-  // exact integers in a double: otherwise (or with a zero-length edge) the heap does it.
-  if (width > 0.0 && index.maxWeight() / width <= kMaxBucketsPerEdge && index.totalWeight() / width < 0x1p52) {
+  if (allowed) {
+    // Rare (a leg found blocked) and small: the rows filtered into a copy, walked by the heap.
+    std::vector<std::uint32_t> kept_offsets(offsets.size(), 0);
+    std::vector<Arc> kept_arcs;
+    kept_arcs.reserve(arcs.size());
+    for (NodeId from = 0; from < rows; ++from) {
+      for (std::uint32_t a = offsets[from]; a < offsets[from + 1]; ++a) {
+        if (allowed(from, arcs[a].node)) kept_arcs.push_back(arcs[a]);
+      }
+      kept_offsets[from + 1] = static_cast<std::uint32_t>(kept_arcs.size());
+    }
+    settle(scratch.open, states, kept_offsets.data(), kept_arcs.data(), rows, grasp_arm_node_, entry);
+  } else if (width > 0.0 && index.maxWeight() / width <= kMaxBucketsPerEdge && index.totalWeight() / width < 0x1p52) {
+    // The ring must hold every bucket the longest edge can reach, and bucket numbers must stay
+    // exact integers in a double: otherwise (or with a zero-length edge) the heap does it.
     scratch.buckets.reset(width, static_cast<std::size_t>(index.maxWeight() / width) + 3);
     settle(scratch.buckets, states, offsets.data(), arcs.data(), rows, grasp_arm_node_, entry);
   } else {

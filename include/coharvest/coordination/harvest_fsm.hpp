@@ -121,6 +121,8 @@ struct CommandReport {
   /// kMoveAlong: the waypoint (1-based) whose move ran into something no map had; the wrapper
   /// sets it from the reason (blockedWaypointOf).
   std::optional<int> blocked_waypoint;
+  /// kMoveAlong: the waypoint (1-based) that has no free pose any more (unreachableWaypointOf).
+  std::optional<int> unreachable_waypoint;
 };
 
 /// The rule for CommandReport::arm_state_failure, applied to the arm's error_text: a failure
@@ -139,6 +141,12 @@ struct CommandReport {
 /// K of an arm's "waypoint K/N (x, y, z): blocked: ..." (a move of MOVE_ALONG_WAYPOINTS that
 /// stopped short against something its plan did not know of), else nullopt.
 [[nodiscard]] std::optional<int> blockedWaypointOf(std::string_view reason);
+
+/// K of an arm's "waypoint K/N (x, y, z): goal invalid ..." where the other arm is not what the
+/// goal met: every IK solution of the waypoint's pose, and the joints the arm once stood there
+/// with, are in collision now (wood mapped since over a green node), so no target is reached
+/// through it; else nullopt. Such a failure is neither the target's nor the arm's own state.
+[[nodiscard]] std::optional<int> unreachableWaypointOf(std::string_view reason);
 
 /// An approach refused because no pre-grasp pose had a free IK solution on any approach axis
 /// ("pre-grasp (x, y, z): goal invalid ..." or "...: no IK solution ..."), or the contact pose
@@ -319,6 +327,10 @@ class HarvestCoordinator {
   /// camera had mapped there, and would meet it again (orchard_row seed 14: two short legs blocked
   /// 15 times in 90 s, 38 collisions in the run, no pick). Targets whose path takes one are not chosen.
   std::set<std::pair<planning::NodeId, planning::NodeId>> blocked_legs_;
+  /// Green nodes a MOVE_ALONG found no free pose at any more (unreachableWaypointOf): paths go
+  /// round them (orchard_row seed 12: one such node on every path, 12 apples abandoned in 1 s,
+  /// each after two failed traversals). Not journalled.
+  std::set<planning::NodeId> unreachable_nodes_;
   /// Apple nodes added to the graph so far (new red or blue nodes), to tell whether a rescan
   /// found anything.
   int apples_found_ = 0;

@@ -249,6 +249,11 @@ class AppleGraph {
   /// proposed approach waypoint; a lone blue node is unreachable. Throws std::out_of_range for
   /// an unknown id.
   [[nodiscard]] GraphPath shortestPath(NodeId target) const;
+  /// Whether the leg between two green nodes may be travelled (the coordinator's legs found
+  /// blocked, waypoints found unreachable).
+  using LegFilter = std::function<bool(NodeId from, NodeId to)>;
+  /// The same, through the ConnectivityEdges `allowed` passes only (empty: all of them).
+  [[nodiscard]] GraphPath shortestPath(NodeId target, const LegFilter& allowed) const;
 
   /// Rebuilds a graph from stored parts (the journal's reader). Validates every invariant of
   /// the semantics and throws std::invalid_argument naming the first broken one.

@@ -154,6 +154,7 @@ std::optional<CommandReport> toReport(const m::ArmStatus& status) {
   report.holding_apple = status.holding_apple();
   report.arm_state_failure = !report.succeeded && coordination::isArmStateFailure(report.reason);
   if (!report.succeeded) report.blocked_waypoint = coordination::blockedWaypointOf(report.reason);
+  if (!report.succeeded) report.unreachable_waypoint = coordination::unreachableWaypointOf(report.reason);
   if (status.has_reached_location()) report.reached_location = fromPoint(status.reached_location());
   return report;
 }

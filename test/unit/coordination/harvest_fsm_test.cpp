@@ -47,6 +47,7 @@ CommandReport failedAsTheArmSays(const std::string& reason) {
   CommandReport report = failed(reason);
   report.arm_state_failure = isArmStateFailure(reason);
   report.blocked_waypoint = blockedWaypointOf(reason);
+  report.unreachable_waypoint = unreachableWaypointOf(reason);
   return report;
 }
 
@@ -111,6 +112,17 @@ class HarvestFsmTest : public ::testing::Test {
     answer(ArmRole::kGrasp, ok());
     ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
     answer(ArmRole::kGrasp, ok());
+  }
+  // Apple A picked, then the MOVE_ALONG to B: back through A's viewpoint, then the Search
+  // arm's two planner waypoints (-0.10, 0.50, 0.50) and (-0.18, 0.52, 0.50), B's only way.
+  void pickAThenHeadForBByThePlannersPath() {
+    startAndScan();
+    answer(ArmRole::kSearch, ok());
+    answer(ArmRole::kGrasp, ok());
+    answer(ArmRole::kGrasp, ok());
+    arms_.receive(coordinator_->onPathProposal(0, 2, {{-0.10, 0.50, 0.50}, {-0.18, 0.52, 0.50}}, now_));
+    answer(ArmRole::kSearch, ok());
+    pickCurrentTarget();
   }
   // A PLACE that fails blocked with the apple still in the cup.
   CommandReport blockedHolding() const {
@@ -238,13 +250,7 @@ TEST_F(HarvestFsmTest, ALegAMoveWasBlockedOnIsNotTravelledAgain) {
     std::filesystem::remove(path_);
     arms_ = FakeArms{};
     open();
-    startAndScan();
-    answer(ArmRole::kSearch, ok());
-    answer(ArmRole::kGrasp, ok());
-    answer(ArmRole::kGrasp, ok());
-    arms_.receive(coordinator_->onPathProposal(0, 2, {{-0.10, 0.50, 0.50}, {-0.18, 0.52, 0.50}}, now_));
-    answer(ArmRole::kSearch, ok());
-    pickCurrentTarget();
+    pickAThenHeadForBByThePlannersPath();
     EXPECT_EQ(coordinator_->currentTarget(), 2U);
     EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).waypoints.size(), 3U);
     answer(ArmRole::kGrasp, failedAsTheArmSays(reason));
@@ -262,6 +268,29 @@ TEST_F(HarvestFsmTest, ALegAMoveWasBlockedOnIsNotTravelledAgain) {
   // A leg that could not be planned is tried again, as before.
   EXPECT_EQ(travelToBFailing("waypoint 2/3 (-0.100, 0.500, 0.500): no path found"), 2);
   EXPECT_EQ(coordinator_->currentTarget(), 2U);
+}
+
+TEST_F(HarvestFsmTest, AWaypointWithNoFreePoseLeftIsGoneRoundAndNotCountedAgainstTheApple) {
+  pickAThenHeadForBByThePlannersPath();
+  ASSERT_EQ(coordinator_->currentTarget(), 2U);
+  const CommandRequest& to_b = arms_.lastFor(ArmRole::kGrasp);
+  ASSERT_EQ(to_b.waypoints.size(), 3U);  // A's viewpoint, the two planner waypoints
+  ASSERT_LT((to_b.waypoints[1] - Eigen::Vector3d(-0.10, 0.50, 0.50)).norm(), 1e-9);
+  // orchard_row seed 12: wood mapped since over the first planner waypoint.
+  const std::string reason =
+      "waypoint 2/3 (-0.100, 0.500, 0.500): goal invalid (all 4 IK solutions within the limits are invalid "
+      "(first: collision with an obstacle: gripper_link touches the tree (wood map, 1627 voxels) at (-0.1, 0.5, 0.46)))";
+  ASSERT_FALSE(isArmStateFailure(reason));
+  const std::size_t sent = arms_.grasp.size();
+  answer(ArmRole::kGrasp, failedAsTheArmSays(reason));
+  // No other way to B: it is not tried again through that node, and not given up on either.
+  EXPECT_NE(coordinator_->currentTarget(), 2U);
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U);
+  for (std::size_t i = sent; i < arms_.grasp.size(); ++i) {
+    for (const Eigen::Vector3d& w : arms_.grasp[i].waypoints) {
+      EXPECT_GT((w - Eigen::Vector3d(-0.10, 0.50, 0.50)).norm(), 1e-6) << "command " << i << " goes through the node";
+    }
+  }
 }
 
 TEST_F(HarvestFsmTest, TheGraspArmRescansWhileRescansFindNewApples) {
@@ -322,6 +351,19 @@ TEST_F(HarvestFsmTest, ZeroRescanRoundsTurnRescansOff) {
   answer(ArmRole::kSearch, ok());
   answer(ArmRole::kGrasp, ok());
   EXPECT_EQ(coordinator_->graspState(), GraspState::kFinished) << "0 turns rescans off";
+}
+
+TEST(UnreachableWaypoint, IsAWaypointsOwnGoalInvalidForAnythingButTheOtherArm) {
+  EXPECT_EQ(unreachableWaypointOf("waypoint 1/4 (0.157, -0.281, 1.264): goal invalid (all 4 IK solutions within the "
+                                  "limits are invalid (first: collision with an obstacle: gripper_link touches the tree "
+                                  "(wood map, 1627 voxels) at (0.160, -0.280, 1.220)))"),
+            1);
+  EXPECT_EQ(unreachableWaypointOf("waypoint 3/5 (0, 0, 0): goal invalid (self-collision)"), 3);
+  EXPECT_EQ(unreachableWaypointOf("waypoint 1/4 (0, 0, 0): goal invalid (collision with the other arm)"), std::nullopt);
+  EXPECT_EQ(unreachableWaypointOf("waypoint 1/4 (0, 0, 0): no path found (goal invalid)"), std::nullopt);
+  EXPECT_EQ(unreachableWaypointOf("waypoint 1/4 (0, 0, 0): start invalid"), std::nullopt);
+  EXPECT_EQ(unreachableWaypointOf("pre-grasp (0, 0, 0): goal invalid"), std::nullopt);
+  EXPECT_EQ(unreachableWaypointOf("waypoint x/4 (0, 0, 0): goal invalid"), std::nullopt);
 }
 
 TEST(ArmStateFailure, TellsTheArmsOwnStateFromTheTargets) {

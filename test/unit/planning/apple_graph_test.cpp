@@ -355,14 +355,20 @@ TEST_F(ProposalFixture, ProposalsAreRejectedWithAReasonAndAddNothing) {
               HasSubstr("node id 99 does not exist (valid: 0..1)"));
 }
 
+// A quadrilateral with a long and a short route from a, where the arm stands, to d.
+struct Quadrilateral {
+  AppleGraph graph{unitBall()};
+  NodeId a = graph.graspArmMoved({0.0, 0.0, 0.0}, 0.0).node;
+  NodeId b = graph.graspArmMoved({0.4, 0.0, 0.0}, 1.0).node;
+  NodeId d = graph.graspArmMoved({0.4, 0.1, 0.0}, 2.0).node;
+  NodeId c = graph.graspArmMoved({0.1, 0.1, 0.0}, 3.0).node;
+  NodeId back_at_a = graph.graspArmMoved({0.0, 0.0, 0.0}, 4.0).node;
+};
+
 TEST(AppleGraph, DijkstraTakesTheShorterOfTwoRoutes) {
-  AppleGraph graph(unitBall());
-  // A quadrilateral with a long and a short route from a to d.
-  const NodeId a = graph.graspArmMoved({0.0, 0.0, 0.0}, 0.0).node;
-  const NodeId b = graph.graspArmMoved({0.4, 0.0, 0.0}, 1.0).node;
-  const NodeId d = graph.graspArmMoved({0.4, 0.1, 0.0}, 2.0).node;
-  const NodeId c = graph.graspArmMoved({0.1, 0.1, 0.0}, 3.0).node;
-  graph.graspArmMoved({0.0, 0.0, 0.0}, 4.0);  // back at a
+  Quadrilateral q;
+  AppleGraph& graph = q.graph;
+  const NodeId a = q.a, b = q.b, c = q.c, d = q.d;
   ASSERT_EQ(graph.graspArmNode(), a);
   const GraphPath to_d = graph.shortestPath(d);
   ASSERT_EQ(to_d.status, PathStatus::kFound);
@@ -370,6 +376,22 @@ TEST(AppleGraph, DijkstraTakesTheShorterOfTwoRoutes) {
   EXPECT_NEAR(to_d.length_m, std::sqrt(0.02) + 0.3, 1e-12);
   const GraphPath to_b = graph.shortestPath(b);
   EXPECT_THAT(to_b.nodes, ElementsAre(a, b));
+}
+
+TEST(AppleGraph, DijkstraGoesRoundTheLegsAFilterRefuses) {
+  Quadrilateral q;
+  const AppleGraph& graph = q.graph;
+  const NodeId a = q.a, b = q.b, c = q.c, d = q.d;
+  ASSERT_EQ(q.back_at_a, a);
+  // c has no free pose any more: the long way, through b.
+  const GraphPath round_c = graph.shortestPath(d, [&](NodeId, NodeId to) { return to != c; });
+  ASSERT_EQ(round_c.status, PathStatus::kFound);
+  EXPECT_THAT(round_c.nodes, ElementsAre(a, b, d));
+  EXPECT_NEAR(round_c.length_m, 0.5, 1e-12);
+  // Both ways refused: unreachable, and the unfiltered query is as before.
+  const GraphPath none = graph.shortestPath(d, [&](NodeId, NodeId to) { return to != c && to != b; });
+  EXPECT_EQ(none.status, PathStatus::kUnreachable);
+  EXPECT_THAT(graph.shortestPath(d).nodes, ElementsAre(a, c, d));
 }
 
 TEST(AppleGraph, DijkstraReachesARedAppleThroughItsVisibilityEdge) {
