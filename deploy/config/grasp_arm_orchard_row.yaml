@@ -63,6 +63,10 @@ bin_drop_xyz: [-0.385, -0.72, 1.20]
 # (joint 0 here is ignored), turns folded, and comes back the same way: turning stretched out
 # from the apple swept the wrist across the tree, through trunk the wood map had not seen.
 place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
+# After the release PLACE turns back to the fold and ends there; the way back to the node goes
+# with the next command: a MOVE_ALONG leaves straight from the fold for its first waypoint when
+# that move is free (one move instead of two), anything else walks the way back first.
+place_way_back: with_next_move
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits

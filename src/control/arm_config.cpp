@@ -216,7 +216,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
                          "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz",
-                         "place_fold_q_deg", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
+                         "place_fold_q_deg", "place_way_back", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -300,6 +300,11 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   }
   if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
   if (root["place_fold_q_deg"]) c.place_fold_q = r.jointsDeg(root["place_fold_q_deg"], "place_fold_q_deg");
+  if (const std::string way = r.text(root, "place_way_back", "place_way_back", "at_once", false); way == "with_next_move") {
+    c.place_way_back_with_next_move = true;
+  } else if (way != "at_once") {
+    throw r.error("place_way_back", "must be at_once or with_next_move (got '" + way + "')");
+  }
   if (root["home_q_deg"]) c.home_q = r.jointsDeg(root["home_q_deg"], "home_q_deg");
 
   if (const YAML::Node m = r.map(root, "motion", "motion")) {

@@ -609,6 +609,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       const bool still = !j->velocity_known || j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
       if (arrived && still) {
         m.ok = true;
+        m.path = move.path;
         for (std::size_t i = 1; i < move.path.size(); ++i) extendTrail(move.path[i]);
         std::ostringstream t;
         t.precision(2);
@@ -1008,6 +1009,15 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target
                  : task.kind == SkillKind::kPlace           ? held_centre_
                                                             : std::nullopt;
+  // A MOVE_ALONG takes the owed way back into its first leg; everything else begins where the
+  // arm would stand had PLACE walked it (a PLACE or an approach from the fold would reach into
+  // the tree from the wrong place; a scan's views were chosen from the node).
+  if (way_back_owed_ && task.kind != SkillKind::kMoveAlong && task.kind != SkillKind::kStop) {
+    if (const Motion in = payWayBack(); !in.ok) {
+      const std::string why = "the way back from the last PLACE's fold: " + in.reason;
+      return in.aborted ? aborted(why) : fail(why);
+    }
+  }
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
     case SkillKind::kMoveAlong: return moveAlong(task);
@@ -1109,16 +1119,59 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
   return o;
 }
 
+ArmSkills::Motion ArmSkills::fromTheFold(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
+                                         const std::string& what) {
+  Motion refused;
+  if (!way_back_owed_ || way_back_owed_->points.empty() || (currentJoints() - owed_at_).cwiseAbs().maxCoeff() > 0.02) {
+    refused.reason = "not standing at the fold a PLACE left";
+    return refused;
+  }
+  // The goal as the leg from the end of the way back would have it: looked at from there, the
+  // solution nearest the joints it would have stood with (another wrist branch would leave the
+  // approach that follows a different arm).
+  const core::JointVector6 end = way_back_owed_->points.back();
+  const Eigen::Isometry3d there = poses_.worldTTcp(end);
+  Eigen::Isometry3d goal = there;
+  goal.translation() = waypoint;
+  if (target) goal = lookAtPose(waypoint, *target, there.linear());
+  updateOtherArm();
+  updateWoodObstacles();
+  const core::JointVector6 here = currentJoints();
+  const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
+  for (const double roll : kToolRolls) {
+    for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * turnedAboutToolAxis(goal, roll), end)) {
+      if (checker_.check(q) != planning::StateValidity::kValid) continue;
+      if (!checker_.checkMotion(here, q).valid) break;
+      // Named so in the motion timings: the straight move from the fold, not by way of the node.
+      Motion m = moveToJoints(q, "from the fold to " + what, planning::PathSearch::kStraightOnly);
+      if (m.ok || m.planned || m.aborted) way_back_owed_.reset();  // it moved: the way back starts nowhere now
+      return m;
+    }
+  }
+  refused.reason = "no straight move from the fold the checker passes";
+  return refused;
+}
+
 SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
   if (task.waypoints.empty()) return fail("MOVE_ALONG_WAYPOINTS needs at least one waypoint");
   for (std::size_t i = 0; i < task.waypoints.size(); ++i) {
+    const std::string what = "waypoint " + std::to_string(i + 1) + "/" + std::to_string(task.waypoints.size()) + " " +
+                             fmt(task.waypoints[i]);
+    Motion m;
+    if (i == 0 && way_back_owed_) {
+      // One move from the fold instead of two (into the node, on from it) when it is free.
+      m = fromTheFold(task.waypoints[0], task.target, what);
+      if (!m.ok && !m.planned && !m.aborted) {
+        const Motion in = payWayBack();
+        if (in.aborted) return aborted("the way back from the last PLACE's fold: " + in.reason);
+        if (!in.ok) return fail("the way back from the last PLACE's fold: " + in.reason);
+      }
+    }
     const Eigen::Isometry3d now = poses_.worldTTcp(currentJoints());
     Eigen::Isometry3d goal = now;
     goal.translation() = task.waypoints[i];
     if (task.target) goal = lookAtPose(task.waypoints[i], *task.target, now.linear());
-    const std::string what = "waypoint " + std::to_string(i + 1) + "/" + std::to_string(task.waypoints.size()) + " " +
-                             fmt(task.waypoints[i]);
-    Motion m = moveToPose(goal, what);
+    if (!m.ok && !m.planned && !m.aborted) m = moveToPose(goal, what);
     if (!m.ok && !m.aborted && !m.planned) {
       std::vector<Eigen::Isometry3d> alternatives;
       if (task.target) {
@@ -1515,6 +1568,51 @@ SkillOutcome ArmSkills::verifyEmpty(const ArmTask& task) {
   return o;
 }
 
+ArmSkills::Motion ArmSkills::walkWayBack(const WayBack& way, std::size_t& skipped) {
+  // Out, the arm stepped back one trail point at a time because the fold was tried after each;
+  // in, the straight move from where it stands to the point nearest the end that the checker
+  // passes is taken (orchard_row seed 12 at eb00e9f: PLACEs that stepped back 6-9 points took
+  // 13-23 s, half of it stepping in again).
+  Motion done;
+  done.ok = true;
+  for (std::size_t next_in = 0; next_in < way.points.size();) {
+    std::size_t to = next_in;
+    // From a trail point only: the first move in (from the fold or the bin) is the one out, reversed.
+    if (next_in > 0 && way.points.size() - next_in > 1) {
+      updateOtherArm();
+      updateWoodObstacles();
+      const core::JointVector6 here = currentJoints();
+      for (std::size_t j = way.points.size() - 1; j > next_in; --j) {
+        if (checker_.checkMotion(here, way.points[j]).valid) {
+          to = j;
+          break;
+        }
+      }
+    }
+    skipped += to - next_in;
+    const std::string what = to < way.detour_points  ? "back along the detour to the bin"
+                             : to < way.trail_points ? "back into the tree the way it came out"
+                                                     : way.end_what;
+    Motion step = moveToJoints(way.points[to], what, planning::PathSearch::kStraightOnly);
+    if (!step.planned && !step.aborted) step = moveToJoints(way.points[to], what);
+    if (!step.ok) return step;
+    next_in = to + 1;
+  }
+  return done;
+}
+
+ArmSkills::Motion ArmSkills::payWayBack() {
+  Motion done;
+  done.ok = true;
+  if (!way_back_owed_) return done;
+  const WayBack way = std::move(*way_back_owed_);
+  way_back_owed_.reset();
+  // Moved since (a restart's STOP, a person): the way from the fold is no way from here.
+  if ((currentJoints() - owed_at_).cwiseAbs().maxCoeff() > 0.02) return done;
+  std::size_t skipped = 0;
+  return walkWayBack(way, skipped);
+}
+
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
   // The apple in the cup is part of the arm until it is released: on orchard_row (seeds 11-13,
@@ -1722,43 +1820,41 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     if (!*released) return failed("place: the gripper still reports holding " + std::to_string(config_.grasp.grip_timeout_s) +
                                " s after the vacuum was switched off");
   }
-  // The coordinator expects the arm back at the node it left: the way it went, reversed.
+  // The coordinator expects the arm back at the node it left: the way it went, reversed. A
+  // detour planned to the bin is retraced segment by segment: it was free in the world moments
+  // ago, while a detour planned back into the canopy can meet wood no camera saw (orchard_row
+  // seed 13: the arm, turned unfolded, came back by a new detour, ran into two branches and
+  // stood stuck in a self-contact for the last 100 s).
+  std::vector<core::JointVector6> detour;
+  if (to_bin.path.size() > 2) detour.assign(to_bin.path.rbegin() + 1, to_bin.path.rend() - 1);
   if (folded) {
-    Motion step = moveToJoints(*folded, "back from the bin to the fold", planning::PathSearch::kStraightOnly);
-    if (!step.planned && !step.aborted) step = moveToJoints(*folded, "back from the bin to the fold");
-    if (step.aborted) return aborted(step.reason);
-    if (!step.ok) return failed(step.reason);
+    WayBack to_fold{detour, detour.size(), detour.size(), "back from the bin to the fold"};
+    to_fold.points.push_back(*folded);
+    std::size_t ignored = 0;
+    if (const Motion step = walkWayBack(to_fold, ignored); !step.ok) return step.aborted ? aborted(step.reason) : failed(step.reason);
+    detour.clear();
   }
-  // Out, the arm stepped back one trail point at a time because the fold was tried after each;
-  // in, the straight move from where it stands to the point nearest the node that the checker
-  // passes is taken (orchard_row seed 12 at eb00e9f: PLACEs that stepped back 6-9 points took
-  // 13-23 s, half of it stepping in again).
   // Back at the node the approach began from, or else where PLACE began.
-  std::vector<core::JointVector6> way_in(backed.rbegin(), backed.rend());
-  if (!from_node) way_in.push_back(left);
-  std::size_t skipped = 0;
-  for (std::size_t next_in = 0; next_in < way_in.size();) {
-    std::size_t to = next_in;
-    // From a trail point only: the first move in (from the fold or the bin) is the one out, reversed.
-    if (next_in > 0 && way_in.size() - next_in > 1) {
-      updateOtherArm();
-      updateWoodObstacles();
-      const core::JointVector6 here = currentJoints();
-      for (std::size_t j = way_in.size() - 1; j > next_in; --j) {
-        if (checker_.checkMotion(here, way_in[j]).valid) {
-          to = j;
-          break;
-        }
-      }
-    }
-    skipped += to - next_in;
-    const std::string what = to < backed.size() ? "back into the tree the way it came out" : "back from the bin";
-    Motion step = moveToJoints(way_in[to], what, planning::PathSearch::kStraightOnly);
-    if (!step.planned && !step.aborted) step = moveToJoints(way_in[to], what);
-    if (step.aborted) return aborted(step.reason);
-    if (!step.ok) return failed(step.reason);
-    next_in = to + 1;
+  WayBack way{detour, detour.size() + backed.size(), detour.size()};
+  way.points.insert(way.points.end(), backed.rbegin(), backed.rend());
+  if (!from_node) way.points.push_back(left);
+  const std::string where_back = from_node ? "the node the approach began from" : "where PLACE began";
+  if (folded && !lost && config_.place_way_back_with_next_move) {
+    way_back_owed_ = std::move(way);
+    owed_at_ = currentJoints();
+    SkillOutcome o;
+    o.result = SkillResult::kSucceeded;
+    o.reached_location = tcpNow();
+    o.reason = "released into the bin, folded at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
+               "; the way back to " + where_back + " (" + std::to_string(way_back_owed_->points.size()) +
+               " move(s)) goes with the next command" +
+               (backed.size() > 1 ? " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first" +
+                                        (!fold_refused.empty() ? "; the fold was refused first: " + fold_refused : "") + ")"
+                                  : "");
+    return o;
   }
+  std::size_t skipped = 0;
+  if (const Motion in = walkWayBack(way, skipped); !in.ok) return in.aborted ? aborted(in.reason) : failed(in.reason);
   if (lost) {
     SkillOutcome o = failed("place: the apple was lost on the way to the bin (the gripper reported holding nothing at the "
                           "drop point); back at " + fmt(tcpNow().value_or(Eigen::Vector3d::Zero())));

@@ -192,6 +192,12 @@ struct ArmConfig {
   /// the tree, through wood no camera saw (the trunk behind the fruit). Unset: PLACE turns from
   /// where it picked.
   std::optional<core::JointVector6> place_fold_q;
+  /// After the release PLACE turns back to the fold; with this set it ends there, and the way
+  /// back into the tree goes with the next command (the file gives `place_way_back:
+  /// with_next_move`; `at_once`, the default, walks it before PLACE reports). A MOVE_ALONG then
+  /// goes from the fold straight to its first waypoint when the checker passes that move: one
+  /// rest-to-rest move instead of two (into the node, and on from it).
+  bool place_way_back_with_next_move = false;
   /// The last escape from an invalid start, after the retreat and the scan viewpoints: a pose
   /// known to be free (rad; the file gives home_q_deg). Unset: none.
   std::optional<core::JointVector6> home_q;

@@ -177,12 +177,38 @@ class ArmSkills {
     bool aborted = false;
     bool planned = false;  ///< a trajectory was sent (false: IK or the planner refused the goal)
     std::string reason;
+    /// ok: the configurations the move went through, its start and goal included (the ends of
+    /// its straight joint segments): a way back known to be free in the world.
+    std::vector<core::JointVector6> path;
   };
   /// The lone apple near `node` (within ConnectSettings::remeasure_gate_m, by masked depth) in
   /// a frame captured at or after `stamp_s`: its place as seen from this viewpoint, or none.
   [[nodiscard]] std::optional<Eigen::Vector3d> remeasureTarget(const Eigen::Vector3d& node, double stamp_s);
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
                                     planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
+  /// PLACE's way from the fold back to where it left (the node the approach began from, or
+  /// where PLACE began): the trail points it stepped out through, nearest the fold first.
+  struct WayBack {
+    std::vector<core::JointVector6> points;
+    std::size_t trail_points = 0;   ///< how many of `points` are trail points (the rest: the end)
+    std::size_t detour_points = 0;  ///< how many of those, first, retrace a detour planned to the bin
+    std::string end_what = "back from the bin";
+  };
+  /// Walks `way` from where the arm stands: from each trail point the straight move to the
+  /// furthest point of it the checker passes. `skipped` counts the points left out.
+  [[nodiscard]] Motion walkWayBack(const WayBack& way, std::size_t& skipped);
+  /// The way back a PLACE left for the next command (`place_way_back: with_next_move`), and
+  /// the joints the arm stood with when it was left; walked before any command but MOVE_ALONG,
+  /// whose first leg goes straight from the fold when the checker passes it.
+  std::optional<WayBack> way_back_owed_;
+  core::JointVector6 owed_at_ = core::JointVector6::Zero();
+  /// The owed way back, walked now (nothing owed: ok). It is owed no longer either way.
+  [[nodiscard]] Motion payWayBack();
+  /// MOVE_ALONG's first leg from the fold a PLACE left: the straight joint move to `waypoint`
+  /// (looked at `target` from there) when the checker passes it; not planned when it does not
+  /// (the way back is still owed then).
+  [[nodiscard]] Motion fromTheFold(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
+                                   const std::string& what);
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
                                   planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
   /// The scan's move to a looked-at view: the collision-free IK solution nearest the current

@@ -81,6 +81,7 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {kValid + "colour: red\n", "'colour'"},
       {kValid + "home_q_deg: [0, -90, 90]\n", "'home_q_deg'"},
       {kValid + "place_fold_q_deg: [0, -113, 104, 10, -179]\n", "'place_fold_q_deg'"},
+      {kValid + "place_way_back: later\n", "'place_way_back'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 45"), "'motion.recovery_relax_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_retreat_m: -0.1"), "'motion.recovery_retreat_m'"},
   };
@@ -157,6 +158,12 @@ TEST(ArmConfigTest, PlaceFoldIsOptionalAndShippedForTheGraspArm) {
   for (const char* file : {"grasp_arm.yaml", "grasp_arm_orchard_row.yaml"}) {
     EXPECT_TRUE(loadArmConfig(dir / file).place_fold_q.has_value()) << file;
   }
+}
+
+TEST(ArmConfigTest, PlaceWalksItsWayBackAtOnceUnlessTold) {
+  EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").place_way_back_with_next_move);
+  EXPECT_FALSE(parseArmConfig(kValid + "place_way_back: at_once\n", "arm.yaml").place_way_back_with_next_move);
+  EXPECT_TRUE(parseArmConfig(kValid + "place_way_back: with_next_move\n", "arm.yaml").place_way_back_with_next_move);
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

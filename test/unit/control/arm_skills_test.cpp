@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 #include <random>
+#include <stdexcept>
 
 #include <gtest/gtest.h>
 
@@ -655,7 +656,17 @@ TEST(ArmSkillsTest, PlaceReleasesOverTheBinAndReturnsToThePoseItLeft) {
   const SkillOutcome outcome = rig.skills.run(ArmTask{10, SkillKind::kPlace, {}, std::nullopt, 0.0});
   ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
   EXPECT_FALSE(rig.driver.gripper()->holding);
-  EXPECT_EQ(rig.driver.trajectories.size(), 2U);
+  // The straight joint move to bin_q is refused here: out by a detour, back along the same
+  // detour segment by segment (free in the world a moment ago), not by a new one.
+  ASSERT_GE(rig.driver.trajectories.size(), 2U);
+  const planning::JointTrajectory& out = rig.driver.trajectories.front();
+  ASSERT_GT(out.segments.size(), 1U);
+  ASSERT_EQ(rig.driver.trajectories.size(), 1 + out.segments.size());
+  for (std::size_t i = 1; i < rig.driver.trajectories.size(); ++i) {
+    EXPECT_LT((rig.driver.trajectories[i].segments.back().to - out.segments[out.segments.size() - i].from).cwiseAbs().maxCoeff(),
+              1e-6)
+        << "move " << i << " back";
+  }
   EXPECT_LT((rig.driver.joints()->position - rig.config.initial_q).cwiseAbs().maxCoeff(), 0.02);
 }
 
@@ -802,6 +813,80 @@ TEST(ArmSkillsTest, PlaceLeavesTheTreeTheWayTheCupCameInAndEndsAtTheNodeTheAppro
   EXPECT_LT((rig.driver.joints()->position - node).cwiseAbs().maxCoeff(), 0.02);
   EXPECT_NE(outcome.reason.find("at the node the approach began from"), std::string::npos) << outcome.reason;
   EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
+namespace {
+// A Grasp arm that picked apple A from a node of its own (not the fold it starts in) and placed
+// it with the way back left for the next command.
+struct PlacedWithTheWayBackOwed {
+  explicit PlacedWithTheWayBackOwed(bool owed) : rig(config(owed)), poses(rig.model, rig.config.world_T_base) {
+    rig.perception.apples = {kAppleA};
+    rig.driver.seals = [this](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+    const Eigen::Vector3d start = poses.worldTTcp(rig.driver.joints()->position).translation();
+    node_xyz = start + 0.5 * (kAppleA - start);
+    const SkillOutcome to_node = rig.skills.run(ArmTask{1, SkillKind::kMoveAlong, {node_xyz}, kAppleA, 0.08});
+    if (!to_node.succeeded()) throw std::runtime_error("to the node: " + to_node.reason);
+    node = rig.driver.joints()->position;
+    const SkillOutcome grasp = rig.skills.run(ArmTask{2, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+    if (!grasp.succeeded()) throw std::runtime_error("grasp: " + grasp.reason);
+    placed = rig.skills.run(ArmTask{3, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  }
+  static ArmConfig config(bool owed) {
+    ArmConfig c = graspConfig();
+    c.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+    c.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+    c.place_way_back_with_next_move = owed;
+    return c;
+  }
+  Rig rig;
+  CameraPoseModel poses;
+  Eigen::Vector3d node_xyz;
+  core::JointVector6 node;
+  SkillOutcome placed;
+};
+}  // namespace
+
+TEST(ArmSkillsTest, APlaceThatLeavesTheWayBackEndsFoldedAndTheNextMoveAlongLeavesStraightFromTheFold) {
+  PlacedWithTheWayBackOwed at_once(false);
+  ASSERT_TRUE(at_once.placed.succeeded()) << at_once.placed.reason;
+  EXPECT_LT((at_once.rig.driver.joints()->position - at_once.node).cwiseAbs().maxCoeff(), 0.02);
+
+  PlacedWithTheWayBackOwed owed(true);
+  ASSERT_TRUE(owed.placed.succeeded()) << owed.placed.reason;
+  EXPECT_NE(owed.placed.reason.find("goes with the next command"), std::string::npos) << owed.placed.reason;
+  const core::JointVector6 folded = owed.rig.driver.joints()->position;
+  for (int j = 1; j < 5; ++j) EXPECT_NEAR(folded[j], (*owed.rig.config.place_fold_q)[j], 0.02) << "joint " << j;
+  ASSERT_GT((folded - owed.node).cwiseAbs().maxCoeff(), 0.1) << "the node is the fold: the test shows nothing";
+  EXPECT_FALSE(owed.rig.driver.gripper()->holding);
+  // Compared with the same PLACE that walked the way back: its own last move went to the node.
+  EXPECT_GT(at_once.rig.driver.trajectories.size(), owed.rig.driver.trajectories.size());
+
+  // The next target's leg: one trajectory, from the fold to the waypoint.
+  const Eigen::Vector3d next_xyz = owed.node_xyz + Eigen::Vector3d(0.0, 0.0, -0.05);
+  const std::size_t before = owed.rig.driver.trajectories.size();
+  const SkillOutcome moved = owed.rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {next_xyz}, kAppleA, 0.08});
+  ASSERT_TRUE(moved.succeeded()) << moved.reason;
+  ASSERT_EQ(owed.rig.driver.trajectories.size(), before + 1);
+  const planning::JointTrajectory& leg = owed.rig.driver.trajectories.back();
+  EXPECT_LT((leg.segments.front().from - folded).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((owed.poses.worldTTcp(owed.rig.driver.joints()->position).translation() - next_xyz).norm(), 0.01);
+  EXPECT_NE(owed.rig.skills.motionTimings().find("from the fold to waypoint 1/1"), std::string::npos)
+      << owed.rig.skills.motionTimings();
+  // The owed way is used up: a second MOVE_ALONG plans from where the arm stands.
+  const SkillOutcome again = owed.rig.skills.run(ArmTask{5, SkillKind::kMoveAlong, {owed.node_xyz}, kAppleA, 0.08});
+  ASSERT_TRUE(again.succeeded()) << again.reason;
+  EXPECT_EQ(owed.rig.skills.motionTimings().find("fold"), std::string::npos) << owed.rig.skills.motionTimings();
+}
+
+TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatLeftTheWayBackWalksItFirst) {
+  PlacedWithTheWayBackOwed owed(true);
+  ASSERT_TRUE(owed.placed.succeeded()) << owed.placed.reason;
+  const std::size_t before = owed.rig.driver.trajectories.size();
+  const SkillOutcome scanned = owed.rig.skills.run(ArmTask{4, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(scanned.succeeded()) << scanned.reason;
+  ASSERT_GT(owed.rig.driver.trajectories.size(), before);
+  // The scan's first move begins at the node: the way back was walked before its viewpoints.
+  EXPECT_LT((owed.rig.driver.trajectories[before].segments.back().to - owed.node).cwiseAbs().maxCoeff(), 1e-6);
 }
 
 TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
