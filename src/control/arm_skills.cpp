@@ -381,6 +381,26 @@ void ArmSkills::updateOtherArm() {
   checker_.setOtherArm(model_, *other_world_T_root_, configurations);
 }
 
+std::optional<std::string> ArmSkills::otherArmCrosses(const std::vector<core::JointVector6>& path) {
+  if (!other_world_T_root_ || path.size() < 2) return std::nullopt;
+  updateOtherArm();
+  if (checker_.otherArmConfigurations() == 0) return std::nullopt;
+  // A start that touches it already is the planner's and the escapes' to deal with.
+  if (checker_.check(path.front()) == planning::StateValidity::kOtherArmCollision) return std::nullopt;
+  for (std::size_t i = 1; i < path.size(); ++i) {
+    const planning::MotionCheck c = checker_.checkMotion(path[i - 1], path[i]);
+    // Only the other arm: the wood map may have grown since, and the plan was checked against it.
+    if (c.valid || c.first_failure != planning::StateValidity::kOtherArmCollision) continue;
+    const core::JointVector6 at = path[i - 1] + c.failure_fraction * (path[i] - path[i - 1]);
+    std::ostringstream s;
+    s.precision(2);
+    s << "not sent: the other arm began a move across this path while it was planned (" << checker_.explain(at).describe()
+      << ", " << 100.0 * c.failure_fraction << " % along segment " << i << "/" << path.size() - 1 << ")";
+    return s.str();
+  }
+  return std::nullopt;
+}
+
 double ArmSkills::woodCarveMargin() const {
   // A voxel is a cube: its centre may lie this far outside a padded link whose surface it
   // still reaches (half the cube's diagonal), plus the checker's padding and a little more.
@@ -550,6 +570,14 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   if (!move.planned()) {
     m.reason = what + ": " + std::string(planning::toString(move.status)) + (move.reason.empty() ? "" : " (" + move.reason + ")");
     m.aborted = move.status == planning::MoveStatus::kCancelled;
+    return m;
+  }
+  // The other arm may have begun a move while this one was planned (orchard_row seed 12: both
+  // arms planned at the same sim time, each against the other standing still, and the Grasp
+  // arm's upper arm met the Search arm's forearm): the path is checked against it as it is now,
+  // just before it is sent. Not sent, the callers' fallbacks plan again, seeing its move.
+  if (std::optional<std::string> crossed = otherArmCrosses(move.path)) {
+    m.reason = what + ": " + *crossed;
     return m;
   }
   m.planned = true;

@@ -184,6 +184,10 @@ class ArmSkills {
   /// The lone apple near `node` (within ConnectSettings::remeasure_gate_m, by masked depth) in
   /// a frame captured at or after `stamp_s`: its place as seen from this viewpoint, or none.
   [[nodiscard]] std::optional<Eigen::Vector3d> remeasureTarget(const Eigen::Vector3d& node, double stamp_s);
+  /// Why `path` may not be sent now: the other arm, as its driver reports it now (its joints and
+  /// what is left of its trajectory), is in the way of a segment it was not in the way of when
+  /// the path was planned; nullopt when clear (or no other arm is followed).
+  [[nodiscard]] std::optional<std::string> otherArmCrosses(const std::vector<core::JointVector6>& path);
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
                                     planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
   /// PLACE's way from the fold back to where it left (the node the approach began from, or

@@ -1289,34 +1289,41 @@ TEST(ArmSkillsTest, AnArmDeepInAContactRefusesToDragItsLinksOut) {
   EXPECT_TRUE(rig.driver.trajectories.empty());
 }
 
-TEST(ArmSkillsTest, AMoveIntoTheOtherArmIsRefused) {
+// The other arm's pose in the tests where it stands in the way: upright.
+const core::JointVector6 kUpright = deg(0, -90, 0, -90, 0, 0);
+
+// The grasp config starting at viewpoint 2, with the other arm's base just beyond the TCP at
+// viewpoint 1 (seen from viewpoint 2): the nearest place where viewpoint 1 touches the other
+// arm standing upright and viewpoint 2 does not. nullopt when there is no such place.
+std::optional<ArmConfig> otherArmBeyondViewpointOne() {
   ArmConfig config = graspConfig();
-  config.initial_q = config.scan_viewpoints[1];  // clear of the other arm placed below
+  config.initial_q = config.scan_viewpoints[1];
   Rig probe(config);
   const CameraPoseModel poses(probe.model, config.world_T_base);
-  // The other arm, upright, stands just beyond the TCP at viewpoint 1 (seen from viewpoint 2):
-  // the nearest place where viewpoint 1 touches it and viewpoint 2 does not.
-  const core::JointVector6 upright = deg(0, -90, 0, -90, 0, 0);
   planning::ArmCollisionChecker checker = skillsChecker(probe.model, config);
   const Eigen::Vector3d tcp1 = poses.worldTTcp(config.scan_viewpoints[0]).translation();
   Eigen::Vector3d away = tcp1 - poses.worldTTcp(config.scan_viewpoints[1]).translation();
   away.z() = 0.0;
   away.normalize();
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(probe.model.dof());
-  std::optional<Eigen::Isometry3d> placed;
-  for (double k = 0.0; k <= 0.4 && !placed; k += 0.01) {
+  for (double k = 0.0; k <= 0.4; k += 0.01) {
     Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
     base.translation() = tcp1 + away * k - Eigen::Vector3d(0.0, 0.0, 0.05);
     checker.setOtherArm(probe.model, base * probe.model.pose(zero, 0, probe.model.linkIndex("base")),
-                        std::vector<Eigen::VectorXd>{upright});
+                        std::vector<Eigen::VectorXd>{kUpright});
     if (checker.check(config.scan_viewpoints[0]) == planning::StateValidity::kOtherArmCollision &&
         checker.check(config.scan_viewpoints[1]) == planning::StateValidity::kValid) {
-      placed = base;
+      config.other_world_T_base = base;
+      return config;
     }
   }
+  return std::nullopt;
+}
+
+TEST(ArmSkillsTest, AMoveIntoTheOtherArmIsRefused) {
+  const std::optional<ArmConfig> placed = otherArmBeyondViewpointOne();
   ASSERT_TRUE(placed.has_value()) << "no place for the other arm that blocks viewpoint 1 only";
-  const Eigen::Isometry3d other = *placed;
-  config.other_world_T_base = other;
+  const ArmConfig& config = *placed;
   {
     Rig rig(config);  // the other arm's pose known, but no reading of it: nothing to avoid
     const SkillOutcome outcome = rig.skills.run(ArmTask{23, SkillKind::kScan, {}, std::nullopt, 0.0});
@@ -1324,13 +1331,36 @@ TEST(ArmSkillsTest, AMoveIntoTheOtherArmIsRefused) {
     EXPECT_EQ(rig.observations.size(), 2U);
   }
   Rig rig(config);
-  rig.driver.other = OtherArmReading{0.0, upright, {}};
+  rig.driver.other = OtherArmReading{0.0, kUpright, {}};
   const SkillOutcome blocked = rig.skills.run(ArmTask{24, SkillKind::kScan, {}, std::nullopt, 0.0});
   // Viewpoint 1 is inside the other arm: only viewpoint 2 was reached.
   ASSERT_EQ(rig.observations.size(), 1U) << blocked.reason;
   EXPECT_LT((rig.observations.front().frame.joints - config.scan_viewpoints[1]).cwiseAbs().maxCoeff(), 0.02);
   for (const planning::JointTrajectory& t : rig.driver.trajectories) {
     EXPECT_GT((t.sample(t.duration()).position - config.scan_viewpoints[0]).cwiseAbs().maxCoeff(), 0.02);
+  }
+}
+
+TEST(ArmSkillsTest, AMoveTheOtherArmBeganToCrossWhileItWasPlannedIsNotSent) {
+  const std::optional<ArmConfig> placed = otherArmBeyondViewpointOne();
+  ASSERT_TRUE(placed.has_value()) << "no place for the other arm that blocks viewpoint 1 only";
+  // With no other arm in sight, the scan's first trajectory (to viewpoint 1) goes out after two
+  // reads of the other arm: the one its plan was made with, and the one just before it is sent.
+  Rig probe(*placed);
+  ASSERT_TRUE(probe.skills.run(ArmTask{25, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_EQ(probe.observations.size(), 2U);
+  ASSERT_FALSE(probe.driver.other_reads_at_send.empty());
+  EXPECT_EQ(probe.driver.other_reads_at_send.front(), 2);
+  // orchard_row seed 12: the other arm began its move into this one's path after this one had
+  // planned against it standing elsewhere, and their links met.
+  Rig rig(*placed);
+  rig.driver.late_other = OtherArmReading{0.0, kUpright, {}};
+  rig.driver.late_other_from_read = 2;
+  const SkillOutcome outcome = rig.skills.run(ArmTask{26, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_EQ(rig.observations.size(), 1U) << outcome.reason;
+  EXPECT_LT((rig.observations.front().frame.joints - placed->scan_viewpoints[1]).cwiseAbs().maxCoeff(), 0.02);
+  for (const planning::JointTrajectory& t : rig.driver.trajectories) {
+    EXPECT_GT((t.sample(t.duration()).position - placed->scan_viewpoints[0]).cwiseAbs().maxCoeff(), 0.02);
   }
 }
 

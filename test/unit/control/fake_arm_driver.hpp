@@ -5,6 +5,7 @@
 // clock, a vacuum cup that seals near a known apple, and a perception that "sees" the apples
 // the test places.
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -42,9 +43,14 @@ class FakeArmDriver : public ArmDriver {
     return frame_;
   }
   std::optional<GripperReading> gripper() const override { return GripperReading{now_, vacuum_, holding_}; }
-  std::optional<OtherArmReading> otherArm() const override { return other; }
+  std::optional<OtherArmReading> otherArm() const override {
+    const int read = ++other_reads;
+    if (late_other && read >= late_other_from_read) return late_other;
+    return other;
+  }
 
   void executeTrajectory(const planning::JointTrajectory& trajectory, std::uint64_t) override {
+    other_reads_at_send.push_back(other_reads.load());
     trajectories.push_back(trajectory);
     active_ = trajectory;
     start_ = now_;
@@ -102,6 +108,13 @@ class FakeArmDriver : public ArmDriver {
   std::vector<planning::JointTrajectory> trajectories;
   /// What otherArm() reports (the test poses the other arm).
   std::optional<OtherArmReading> other;
+  /// From its late_other_from_read-th read (1-based) on, otherArm() reports this instead: an
+  /// other arm that begins a move while this one plans.
+  std::optional<OtherArmReading> late_other;
+  int late_other_from_read = 0;
+  /// How often otherArm() was read, in all and before each executeTrajectory.
+  mutable std::atomic<int> other_reads{0};
+  std::vector<int> other_reads_at_send;
   std::vector<bool> vacuum_commands;
   int holds = 0;
   /// Decides whether vacuum on at joints q seals an apple.
