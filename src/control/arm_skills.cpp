@@ -531,7 +531,19 @@ Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const E
 
 core::JointVector6 ArmSkills::currentJoints() const {
   const std::optional<JointReading> j = driver_.joints();
-  return j ? j->position : config_.initial_q;
+  if (!j) return config_.initial_q;
+  // A joint sent to its limit may come to rest a hair past it (orchard_row seed 15: wrist 3 at
+  // 2 pi + 1e-4 after the drop, and every move after it was refused 'start invalid: outside the
+  // joint limits' until the end of the run): read it at the limit. Further out it is a real
+  // violation and stays one.
+  constexpr double kLimitOvershootRad = 0.01;
+  core::JointVector6 q = j->position;
+  for (int i = 0; i < q.size() && static_cast<std::size_t>(i) < model_.joints().size(); ++i) {
+    const core::JointLimits& limits = model_.joints()[static_cast<std::size_t>(i)].limits;
+    if (q[i] > limits.upper && q[i] <= limits.upper + kLimitOvershootRad) q[i] = limits.upper;
+    if (q[i] < limits.lower && q[i] >= limits.lower - kLimitOvershootRad) q[i] = limits.lower;
+  }
+  return q;
 }
 
 std::optional<Eigen::Vector3d> ArmSkills::tcpNow() const {

@@ -1364,6 +1364,29 @@ TEST(ArmSkillsTest, AMoveTheOtherArmBeganToCrossWhileItWasPlannedIsNotSent) {
   }
 }
 
+TEST(ArmSkillsTest, AnArmAHairPastAJointLimitMovesOnAndOneFurtherPastIsRefused) {
+  ArmConfig config = graspConfig();
+  Rig probe(config);
+  const double upper = probe.model.joints()[0].limits.upper;
+  // orchard_row seed 15: wrist 3 came to rest 1e-4 rad past its limit after the drop. The pan
+  // here: 2 pi of it is the same arm, a wrist 3 at 2 pi would turn the camera into the forearm.
+  config.initial_q = config.scan_viewpoints[1];
+  config.initial_q[0] = upper + 2e-4;
+  {
+    Rig rig(config);
+    const SkillOutcome outcome = rig.skills.run(ArmTask{27, SkillKind::kScan, {}, std::nullopt, 0.0});
+    ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+    EXPECT_EQ(rig.observations.size(), 2U);
+    ASSERT_FALSE(rig.driver.trajectories.empty());
+    EXPECT_NEAR(rig.driver.trajectories.front().sample(0.0).position[0], upper, 1e-12);
+  }
+  config.initial_q[0] = upper + 0.05;  // not a hair: the arm is where it must not be
+  Rig rig(config);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{28, SkillKind::kScan, {}, std::nullopt, 0.0});
+  EXPECT_FALSE(outcome.succeeded());
+  EXPECT_NE(outcome.reason.find("outside the joint limits: shoulder_pan_joint"), std::string::npos) << outcome.reason;
+}
+
 TEST(ArmSkillsTest, LookAtPosePointsTheCupAxisAtTheTarget) {
   const Eigen::Vector3d p(0.1, 0.2, 0.3);
   const Eigen::Vector3d target(0.5, -0.1, 0.9);
