@@ -587,7 +587,9 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   // The other arm may have begun a move while this one was planned (orchard_row seed 12: both
   // arms planned at the same sim time, each against the other standing still, and the Grasp
   // arm's upper arm met the Search arm's forearm): the path is checked against it as it is now,
-  // just before it is sent. Not sent, the callers' fallbacks plan again, seeing its move.
+  // just before it is sent. Not sent, the callers' fallbacks plan again, seeing its move. Two
+  // arms that plan in parallel and both check before the other's trajectory reached them still
+  // both go (seed 12 again): the tie-break is not built yet (ARCHITECTURE.md, status).
   if (std::optional<std::string> crossed = otherArmCrosses(move.path)) {
     m.reason = what + ": " + *crossed;
     return m;
