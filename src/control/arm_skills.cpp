@@ -1055,10 +1055,7 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   // arm would stand had PLACE walked it (a PLACE or an approach from the fold would reach into
   // the tree from the wrong place; a scan's views were chosen from the node).
   if (way_back_owed_ && task.kind != SkillKind::kMoveAlong && task.kind != SkillKind::kStop) {
-    if (const Motion in = payWayBack(); !in.ok) {
-      const std::string why = "the way back from the last PLACE's fold: " + in.reason;
-      return in.aborted ? aborted(why) : fail(why);
-    }
+    if (const Motion in = payWayBack(); !in.ok) return in.aborted ? aborted(in.reason) : fail(in.reason);
   }
   switch (task.kind) {
     case SkillKind::kScan: return scan(task);
@@ -1204,9 +1201,7 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
       // One move from the fold instead of two (into the node, on from it) when it is free.
       m = fromTheFold(task.waypoints[0], task.target, what);
       if (!m.ok && !m.planned && !m.aborted) {
-        const Motion in = payWayBack();
-        if (in.aborted) return aborted("the way back from the last PLACE's fold: " + in.reason);
-        if (!in.ok) return fail("the way back from the last PLACE's fold: " + in.reason);
+        if (const Motion in = payWayBack(); !in.ok) return in.aborted ? aborted(in.reason) : fail(in.reason);
       }
     }
     const Eigen::Isometry3d now = poses_.worldTTcp(currentJoints());
@@ -1652,7 +1647,9 @@ ArmSkills::Motion ArmSkills::payWayBack() {
   // Moved since (a restart's STOP, a person): the way from the fold is no way from here.
   if ((currentJoints() - owed_at_).cwiseAbs().maxCoeff() > 0.02) return done;
   std::size_t skipped = 0;
-  return walkWayBack(way, skipped);
+  Motion m = walkWayBack(way, skipped);
+  if (!m.ok) m.reason = "the way back from the last PLACE's fold: " + m.reason;
+  return m;
 }
 
 SkillOutcome ArmSkills::place(const ArmTask&) {

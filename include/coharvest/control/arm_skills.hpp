@@ -206,7 +206,8 @@ class ArmSkills {
   /// whose first leg goes straight from the fold when the checker passes it.
   std::optional<WayBack> way_back_owed_;
   core::JointVector6 owed_at_ = core::JointVector6::Zero();
-  /// The owed way back, walked now (nothing owed: ok). It is owed no longer either way.
+  /// The owed way back, walked now (nothing owed: ok). It is owed no longer either way. A
+  /// failure's reason begins "the way back from the last PLACE's fold: ".
   [[nodiscard]] Motion payWayBack();
   /// MOVE_ALONG's first leg from the fold a PLACE left: the straight joint move to `waypoint`
   /// (looked at `target` from there) when the checker passes it; not planned when it does not
