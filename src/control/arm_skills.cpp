@@ -362,6 +362,7 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
 
 void ArmSkills::updateOtherArm() {
   const std::optional<OtherArmReading> other = other_world_T_root_ ? driver_.otherArm() : std::nullopt;
+  other_trajectory_start_s_ = other ? other->trajectory_start_s : -1.0;
   if (!other) {
     checker_.clearOtherArm();
     return;
@@ -381,12 +382,10 @@ void ArmSkills::updateOtherArm() {
   checker_.setOtherArm(model_, *other_world_T_root_, configurations);
 }
 
-std::optional<std::string> ArmSkills::otherArmCrosses(const std::vector<core::JointVector6>& path) {
-  if (!other_world_T_root_ || path.size() < 2) return std::nullopt;
-  updateOtherArm();
-  if (checker_.otherArmConfigurations() == 0) return std::nullopt;
-  // A start that touches it already is the planner's and the escapes' to deal with.
-  if (checker_.check(path.front()) == planning::StateValidity::kOtherArmCollision) return std::nullopt;
+std::optional<std::string> ArmSkills::otherArmContactAlong(const std::vector<core::JointVector6>& path,
+                                                           bool start_counts) const {
+  if (path.size() < 2 || checker_.otherArmConfigurations() == 0) return std::nullopt;
+  if (!start_counts && checker_.check(path.front()) == planning::StateValidity::kOtherArmCollision) return std::nullopt;
   for (std::size_t i = 1; i < path.size(); ++i) {
     const planning::MotionCheck c = checker_.checkMotion(path[i - 1], path[i]);
     // Only the other arm: the wood map may have grown since, and the plan was checked against it.
@@ -394,12 +393,23 @@ std::optional<std::string> ArmSkills::otherArmCrosses(const std::vector<core::Jo
     const core::JointVector6 at = path[i - 1] + c.failure_fraction * (path[i] - path[i - 1]);
     std::ostringstream s;
     s.precision(2);
-    s << "not sent: the other arm began a move across this path while it was planned (" << checker_.explain(at).describe()
-      << ", " << 100.0 * c.failure_fraction << " % along segment " << i << "/" << path.size() - 1 << ")";
+    s << "(" << checker_.explain(at).describe() << ", " << 100.0 * c.failure_fraction << " % along segment " << i << "/"
+      << path.size() - 1 << ")";
     return s.str();
   }
   return std::nullopt;
 }
+
+std::optional<std::string> ArmSkills::otherArmCrosses(const std::vector<core::JointVector6>& path) {
+  if (!other_world_T_root_ || path.size() < 2) return std::nullopt;
+  updateOtherArm();
+  // A start that touches it already is the planner's and the escapes' to deal with.
+  const std::optional<std::string> contact = otherArmContactAlong(path, false);
+  if (!contact) return std::nullopt;
+  return "not sent: the other arm began a move across this path while it was planned " + *contact;
+}
+
+bool ArmSkills::yieldsToOtherArm() const { return config_.role == ArmRole::kSearch && other_world_T_root_.has_value(); }
 
 double ArmSkills::woodCarveMargin() const {
   // A voxel is a cube: its centre may lie this far outside a padded link whose surface it
@@ -587,9 +597,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   // The other arm may have begun a move while this one was planned (orchard_row seed 12: both
   // arms planned at the same sim time, each against the other standing still, and the Grasp
   // arm's upper arm met the Search arm's forearm): the path is checked against it as it is now,
-  // just before it is sent. Not sent, the callers' fallbacks plan again, seeing its move. Two
-  // arms that plan in parallel and both check before the other's trajectory reached them still
-  // both go (seed 12 again): the tie-break is not built yet (ARCHITECTURE.md, status).
+  // just before it is sent. Not sent, the callers' fallbacks plan again, seeing its move.
   if (std::optional<std::string> crossed = otherArmCrosses(move.path)) {
     m.reason = what + ": " + *crossed;
     return m;
@@ -599,6 +607,18 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   const double start = driver_.now();
   const double duration = move.trajectory.segments.empty() ? 0.0 : move.trajectory.duration();
   if (duration > 0.0) driver_.executeTrajectory(move.trajectory, task_id_);
+  // Two arms that plan in parallel and both check before the other's trajectory reached them
+  // both go (seed 12 again: PLACE and CONNECT sent at the same sim time, the arms met 0.9 s
+  // later). The tie-break: the arm that yields (yieldsToOtherArm) checks what is left of its
+  // path against every move of the other arm heard after its own was sent and begun before
+  // its own was sent plus kSimultaneousS, and on a crossing stops where it is and gives the
+  // move back to be planned again. A move the other arm began later was checked by it against
+  // this one's trajectory before it was sent (otherArmCrosses), so only near-simultaneous
+  // starts are the yielding arm's to resolve. kSimultaneousS is far above the sim clock's
+  // spread between processes and the transport's latency (a few ms of sim time).
+  constexpr double kSimultaneousS = 0.25;
+  double other_seen_start_s = other_trajectory_start_s_;
+  const bool yields = duration > 0.0 && yieldsToOtherArm();
   const double deadline = start + duration + config_.motion.settle_timeout_s;
   double stuck_since = -1.0;  // sim time the arm first stood still far behind the trajectory; < 0: it has not
   // Far short of a goal that the plan says is free: the arm ran into something the plan did not
@@ -635,6 +655,34 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       }
     }
     if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) return blocked(*j, driver_.now() - start);
+    if (j && yields && driver_.now() < start + duration) {
+      const std::optional<OtherArmReading> other = driver_.otherArm();
+      if (other && other->trajectory_start_s >= 0.0 && other->trajectory_start_s != other_seen_start_s) {
+        other_seen_start_s = other->trajectory_start_s;
+        if (other->trajectory_start_s <= start + kSimultaneousS) {
+          // What is left: from where the arm is, through the ends of the segments not yet done.
+          const double elapsed = driver_.now() - start;
+          std::vector<core::JointVector6> ahead{j->position};
+          for (const planning::TrajectorySegment& segment : move.trajectory.segments) {
+            const double end = segment.start_time_s + segment.duration_s;
+            if (end > elapsed) ahead.push_back(move.trajectory.sample(end).position);
+          }
+          updateOtherArm();
+          if (const std::optional<std::string> contact = otherArmContactAlong(ahead, true)) {
+            driver_.holdPosition(j->position);
+            extendTrail(j->position);
+            std::ostringstream s;
+            s.precision(2);
+            s << std::fixed << what << ": yielded " << elapsed << " s into the move: the other arm began a move across it "
+              << other->trajectory_start_s - start << " s from when it was sent " << *contact;
+            m.reason = s.str();
+            m.planned = false;
+            m.yielded = true;
+            return m;
+          }
+        }
+      }
+    }
     if (j && stop_when && stop_when()) {
       driver_.holdPosition(j->position);
       m.ok = true;
@@ -773,7 +821,20 @@ ArmSkills::Motion ArmSkills::moveToJoints(const core::JointVector6& goal, const 
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   Motion m = execute(move, goal, what);
   plan_s_ = -1.0;
-  return m;
+  return replannedAfterYield(std::move(m), [&] { return moveToJoints(goal, what, search); });
+}
+
+ArmSkills::Motion ArmSkills::replannedAfterYield(Motion m, const std::function<Motion()>& again) {
+  // A yield is rare (both arms starting within kSimultaneousS) and each replan sees the other
+  // arm's move; the bound only keeps two arms that keep starting at once from looping.
+  constexpr int kReplansAfterYield = 2;
+  if (!m.yielded || yield_replans_ >= kReplansAfterYield) return m;
+  recoveries_ += (recoveries_.empty() ? "" : "; ") + m.reason + ", planned again";
+  ++yield_replans_;
+  (void)waitForRest(config_.motion.settle_timeout_s);  // held mid-move: plan from where it stands, not where it slows
+  Motion again_m = again();
+  --yield_replans_;
+  return again_m;
 }
 
 planning::MoveResult ArmSkills::planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
@@ -807,7 +868,7 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
   plan_s_ = -1.0;
-  return m;
+  return replannedAfterYield(std::move(m), [&] { return moveToPose(world_T_tcp, what, search); });
 }
 
 ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,

@@ -168,6 +168,7 @@ std::optional<control::OtherArmReading> SimArmDriver::otherArm() const {
   for (const auto& [t, q] : other_trajectory_) {
     if (other_trajectory_start_s_ + t > clock_s_) r.remaining.push_back(q);
   }
+  if (!other_trajectory_.empty()) r.trajectory_start_s = other_trajectory_start_s_;
   return r;
 }
 

@@ -55,6 +55,9 @@ struct OtherArmReading {
   /// Positions of its newest trajectory not yet passed (driver clock), in time order; empty
   /// when it has none running.
   std::vector<core::JointVector6> remaining;
+  /// Driver-clock time its newest trajectory began at; < 0 when none was heard. A new value
+  /// is a new move: the arm that yields checks its own path against it (ArmSkills::execute).
+  double trajectory_start_s = -1.0;
 };
 
 class ArmDriver {

@@ -176,6 +176,9 @@ class ArmSkills {
     bool ok = false;
     bool aborted = false;
     bool planned = false;  ///< a trajectory was sent (false: IK or the planner refused the goal)
+    /// Stopped early to give way: the other arm began a move across this one's path at about
+    /// the time it was sent (see execute); planned is false, so callers plan again from here.
+    bool yielded = false;
     std::string reason;
     /// ok: the configurations the move went through, its start and goal included (the ends of
     /// its straight joint segments): a way back known to be free in the world.
@@ -188,6 +191,17 @@ class ArmSkills {
   /// what is left of its trajectory), is in the way of a segment it was not in the way of when
   /// the path was planned; nullopt when clear (or no other arm is followed).
   [[nodiscard]] std::optional<std::string> otherArmCrosses(const std::vector<core::JointVector6>& path);
+  /// Where along `path` the other arm (as updateOtherArm last set it in the checker) is first
+  /// met, as "(contact, x % along segment i/n)"; `start_counts`: false when a start that already
+  /// touches it is no crossing (it is the escapes' to deal with).
+  [[nodiscard]] std::optional<std::string> otherArmContactAlong(const std::vector<core::JointVector6>& path,
+                                                                bool start_counts) const;
+  /// Whether this arm gives way to the other when both began to move at once: the Search arm,
+  /// whose moves only look, yields to the Grasp arm, whose moves carry the harvest.
+  [[nodiscard]] bool yieldsToOtherArm() const;
+  /// `m`, or when it yielded to the other arm (at most twice in a row), `again()`: the same
+  /// move planned afresh from where the arm stopped.
+  [[nodiscard]] Motion replannedAfterYield(Motion m, const std::function<Motion()>& again);
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
                                     planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
   /// PLACE's way from the fold back to where it left (the node the approach began from, or
@@ -300,6 +314,9 @@ class ArmSkills {
   std::string timings_;
   std::string recoveries_;
   std::optional<Eigen::Isometry3d> other_world_T_root_;
+  /// OtherArmReading::trajectory_start_s of the newest reading of it (< 0: none heard).
+  double other_trajectory_start_s_ = -1.0;
+  int yield_replans_ = 0;  ///< nesting depth of replannedAfterYield
   std::optional<WoodMap> wood_map_;
   std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
   /// Where the arm stood still and published a viewpoint (its green nodes), and with which

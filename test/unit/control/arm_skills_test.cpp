@@ -1364,6 +1364,60 @@ TEST(ArmSkillsTest, AMoveTheOtherArmBeganToCrossWhileItWasPlannedIsNotSent) {
   }
 }
 
+// orchard_row seed 12: PLACE and CONNECT were sent at the same sim time, each arm had checked
+// its path against the other standing still, and their links met 0.9 s later.
+TEST(ArmSkillsTest, TheSearchArmGivesWayToAMoveTheOtherArmBeganAsItsOwnWasSent) {
+  const std::optional<ArmConfig> placed = otherArmBeyondViewpointOne();
+  ASSERT_TRUE(placed.has_value()) << "no place for the other arm that blocks viewpoint 1 only";
+  struct Run {
+    std::size_t observations = 0;
+    int holds = 0;
+    std::string recoveries;
+    bool reached_viewpoint_one = false;
+  };
+  // The other arm is heard `heard_after_s` after this arm sent its first move (to viewpoint 1),
+  // standing in viewpoint 1 on a move it began `began_after_s` after that send.
+  const auto scan = [&](ArmRole role, double began_after_s, double heard_after_s) {
+    ArmConfig config = *placed;
+    config.role = role;
+    Rig rig(config);
+    double sent_s = -1.0;
+    rig.driver.on_wait = [&](double now) {
+      if (sent_s < 0.0 && !rig.driver.trajectories.empty()) sent_s = now;  // the first wait after the send
+      if (sent_s >= 0.0 && !rig.driver.other && now >= sent_s + heard_after_s) {
+        rig.driver.other = OtherArmReading{now, kUpright, {kUpright}, sent_s + began_after_s};
+      }
+    };
+    const SkillOutcome outcome = rig.skills.run(ArmTask{29, SkillKind::kScan, {}, std::nullopt, 0.0});
+    EXPECT_TRUE(outcome.succeeded()) << outcome.reason;
+    EXPECT_GT(rig.driver.trajectories.front().duration(), 0.7);  // still moving when the other arm is heard
+    Run r;
+    r.observations = rig.observations.size();
+    r.holds = rig.driver.holds;
+    r.recoveries = rig.skills.recoveries();
+    for (const ViewpointObservation& o : rig.observations) {
+      r.reached_viewpoint_one |= (o.frame.joints - placed->scan_viewpoints[0]).cwiseAbs().maxCoeff() < 0.02;
+    }
+    return r;
+  };
+  const Run search = scan(ArmRole::kSearch, -0.02, 0.1);
+  EXPECT_EQ(search.observations, 1U) << search.recoveries;
+  EXPECT_FALSE(search.reached_viewpoint_one);
+  EXPECT_GE(search.holds, 1);
+  EXPECT_NE(search.recoveries.find("viewpoint 1/2: yielded"), std::string::npos) << search.recoveries;
+  EXPECT_NE(search.recoveries.find("planned again"), std::string::npos) << search.recoveries;
+  // The Grasp arm goes on: the Search arm is the one to give way.
+  // (Standing in the other arm there, as a fake lets it, it does not get back to viewpoint 2.)
+  const Run grasp = scan(ArmRole::kGrasp, -0.02, 0.1);
+  EXPECT_TRUE(grasp.reached_viewpoint_one) << grasp.recoveries;
+  EXPECT_EQ(grasp.recoveries.find("yielded"), std::string::npos) << grasp.recoveries;
+  // A move the other arm began well after this one's was sent was checked by the other arm
+  // against it: no reason to give way to it.
+  const Run later = scan(ArmRole::kSearch, 0.5, 0.6);
+  EXPECT_TRUE(later.reached_viewpoint_one) << later.recoveries;
+  EXPECT_EQ(later.recoveries.find("yielded"), std::string::npos) << later.recoveries;
+}
+
 TEST(ArmSkillsTest, AnArmAHairPastAJointLimitMovesOnAndOneFurtherPastIsRefused) {
   ArmConfig config = graspConfig();
   Rig probe(config);
