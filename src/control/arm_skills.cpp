@@ -829,7 +829,7 @@ ArmSkills::Motion ArmSkills::replannedAfterYield(Motion m, const std::function<M
   // arm's move; the bound only keeps two arms that keep starting at once from looping.
   constexpr int kReplansAfterYield = 2;
   if (!m.yielded || yield_replans_ >= kReplansAfterYield) return m;
-  recoveries_ += (recoveries_.empty() ? "" : "; ") + m.reason + ", planned again";
+  timings_ += (timings_.empty() ? "" : "; ") + m.reason + ", planned again";
   ++yield_replans_;
   (void)waitForRest(config_.motion.settle_timeout_s);  // held mid-move: plan from where it stands, not where it slows
   Motion again_m = again();
@@ -916,10 +916,10 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
   return m;
 }
 
-bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const {
+bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp, bool any_roll) const {
   const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
   const core::JointVector6 near = currentJoints();
-  for (const double roll : kToolRolls) {
+  for (const double roll : std::span(kToolRolls).first(any_roll ? kToolRolls.size() : 1)) {
     for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * turnedAboutToolAxis(world_T_tcp, roll), near)) {
       if (checker_.check(q) == planning::StateValidity::kValid) return true;
     }
@@ -1407,10 +1407,19 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   }
   Eigen::Vector3d axis = axes.front();
   Eigen::Matrix3d reference = tcp_now.linear();
-  // An axis is worth moving along only when both its pre-grasp and its contact pose have a free
-  // IK solution: the wood map may block the cup's last centimetres where the pre-grasp is clear.
-  // Axes within 5 degrees of one already listed add nothing.
-  std::vector<Eigen::Vector3d> open_axes;
+  // A line is worth moving along only when the cup can keep to it from the pre-grasp pose to
+  // the skin, its wrist turned as it arrives: the checks at its ends alone, each with any turn
+  // of the wrist, passed lines that the feel for the skin then found blocked a few centimetres
+  // in (orchard_row seeds 11-15: 8 of 11 seals missed, the cup stopped 5-11 cm from the apple's
+  // centre, mostly the camera, 8.5 cm off the tool axis, in mapped wood). So every axis is tried
+  // with each turn of the wrist, at the pre-grasp pose, two poses between and the skin. Axes
+  // within 5 degrees of one already listed add nothing.
+  struct ApproachLine {
+    Eigen::Vector3d axis;
+    double roll = 0.0;  // of the wrist about the axis, from the pose nearest the arm's now
+  };
+  std::vector<ApproachLine> open_lines;
+  std::string line_note;
   {
     updateOtherArm();
     updateWoodObstacles();
@@ -1418,24 +1427,57 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     for (const Eigen::Vector3d& a : axes) {
       if (std::any_of(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); })) continue;
       distinct.push_back(a);
-      const Eigen::Isometry3d pre = lookAtPose(centre - a * (radius + config_.grasp.standoff_m), centre, reference);
-      const Eigen::Isometry3d touch = lookAtPose(centre - a * (radius + config_.grasp.contact_offset_m), centre, reference);
-      if (poseHasFreeSolution(pre) && poseHasFreeSolution(touch)) open_axes.push_back(a);
     }
-    // None open: try them all anyway, so that the refusal the coordinator hears is the planner's own.
-    if (open_axes.empty()) open_axes = std::move(distinct);
+    const auto along = [&](const Eigen::Vector3d& a, double roll, double from_skin) {
+      return turnedAboutToolAxis(lookAtPose(centre - a * (radius + from_skin), centre, reference), roll);
+    };
+    for (std::size_t k = 0; k < distinct.size(); ++k) {
+      for (const double roll : kToolRolls) {
+        bool open = true;
+        for (const double share : {1.0, 2.0 / 3.0, 1.0 / 3.0, 0.0}) {
+          const double from_skin = config_.grasp.contact_offset_m + share * (config_.grasp.standoff_m - config_.grasp.contact_offset_m);
+          if (!poseHasFreeSolution(along(distinct[k], roll, from_skin), false)) {
+            open = false;
+            break;
+          }
+        }
+        if (!open) continue;
+        if (open_lines.empty() && (k > 0 || roll != 0.0)) {
+          line_note = ", approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
+                      std::to_string(std::lround(roll * 180.0 / kPi)) + " deg): the first whose line to the skin is free";
+        }
+        open_lines.push_back({distinct[k], roll});
+      }
+    }
+    // None free all along: the ends alone, then every axis, so that the refusal the coordinator
+    // hears is the planner's own.
+    if (open_lines.empty()) {
+      for (const Eigen::Vector3d& a : distinct) {
+        if (poseHasFreeSolution(along(a, 0.0, config_.grasp.standoff_m)) && poseHasFreeSolution(along(a, 0.0, config_.grasp.contact_offset_m))) {
+          open_lines.push_back({a, 0.0});
+        }
+      }
+      line_note = ", no line to the skin free all along";
+    }
+    if (open_lines.empty()) {
+      for (const Eigen::Vector3d& a : distinct) open_lines.push_back({a, 0.0});
+    }
   }
+  if (!line_note.empty()) timings_ += (timings_.empty() ? "" : "; ") + line_note.substr(2);
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
     Motion m;
-    for (std::size_t a = 0; a < (iteration == 0 ? open_axes.size() : 1); ++a) {
-      if (iteration == 0) axis = open_axes[a];
-      const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
+    Eigen::Isometry3d pre;
+    for (std::size_t a = 0; a < (iteration == 0 ? open_lines.size() : 1); ++a) {
+      pre = lookAtPose(centre - (iteration == 0 ? open_lines[a].axis : axis) * (radius + config_.grasp.standoff_m), centre, reference);
+      if (iteration == 0) {
+        axis = open_lines[a].axis;
+        pre = turnedAboutToolAxis(pre, open_lines[a].roll);
+      }
       m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
       if (m.ok || m.aborted || m.planned) break;
     }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);
-    const Eigen::Isometry3d pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
     reference = pre.linear();
     if (iteration == config_.grasp.servo_iterations) break;
     // Visual servo: re-localize the target on the live frame from here, re-aim while it moves.

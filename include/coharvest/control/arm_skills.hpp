@@ -235,8 +235,9 @@ class ArmSkills {
   /// tried), then the checked planner.
   [[nodiscard]] Motion moveToScanView(const ScanView& view, const std::string& what);
   /// Some IK solution of `world_T_tcp`, or of it turned about the tool axis as moveToPose
-  /// turns it, passes the checker as the obstacles stand now (no motion, no planning).
-  [[nodiscard]] bool poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp) const;
+  /// turns it, passes the checker as the obstacles stand now (no motion, no planning);
+  /// `any_roll` false: the pose as given only.
+  [[nodiscard]] bool poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp, bool any_roll = true) const;
   /// Sends the planned move and waits until the arm is at `goal` and still; `stop_when`, when
   /// given and true on a poll, holds the arm where it is and counts as arrived.
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what,

@@ -358,6 +358,56 @@ TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
   EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
 }
 
+TEST(ArmSkillsTest, ApproachTurnsTheWristWhereTheCameraWouldMeetSomethingBetweenThePreGraspAndTheSkin) {
+  // Where the camera passes halfway from the pre-grasp pose to the skin on the approach the arm
+  // makes with nothing in the way.
+  std::optional<Eigen::Vector3d> camera_halfway;
+  Eigen::Vector3d tcp_halfway = Eigen::Vector3d::Zero();
+  {
+    Rig probe;
+    probe.perception.apples = {kAppleA};
+    const CameraPoseModel poses(probe.model, probe.config.world_T_base);
+    const double halfway = 0.04 + 0.5 * (probe.config.grasp.standoff_m + probe.config.grasp.contact_offset_m);
+    probe.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+    probe.driver.on_wait = [&](double) {
+      const core::JointVector6 q = probe.driver.joints()->position;
+      const Eigen::Vector3d tcp = poses.worldTTcp(q).translation();
+      if (!camera_halfway && !probe.driver.vacuum_commands.empty()) return;
+      if (!camera_halfway && std::abs((tcp - kAppleA).norm() - halfway) < 0.004) {
+        camera_halfway = poses.worldTCamera(q).translation();
+        tcp_halfway = tcp;
+      }
+    };
+    const SkillOutcome outcome = probe.skills.run(ArmTask{30, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+    ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+    ASSERT_TRUE(camera_halfway.has_value());
+    EXPECT_EQ(probe.skills.motionTimings().find("wrist turned"), std::string::npos) << probe.skills.motionTimings();
+  }
+  // A twig there: the pre-grasp pose and the contact pose are both free as that approach made
+  // them, the line between them is not.
+  ArmConfig config = graspConfig();
+  ArmConfig::FixedBox twig;
+  twig.name = "a twig";
+  twig.centre = *camera_halfway;
+  twig.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+  config.fixed_boxes = {twig};
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  std::optional<Eigen::Vector3d> axis_at_seal;
+  rig.driver.on_wait = [&](double) {
+    if (!axis_at_seal && rig.driver.gripper()->holding) axis_at_seal = poses.worldTTcp(rig.driver.joints()->position).linear().col(2);
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{31, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  // Along the same line (the camera's line of sight), the wrist turned: no detour was needed.
+  EXPECT_NE(rig.skills.motionTimings().find("approached along axis 1/"), std::string::npos) << rig.skills.motionTimings();
+  EXPECT_NE(rig.skills.motionTimings().find("wrist turned"), std::string::npos) << rig.skills.motionTimings();
+  ASSERT_TRUE(axis_at_seal.has_value());
+  EXPECT_GT(axis_at_seal->dot((kAppleA - tcp_halfway).normalized()), std::cos(10.0 * kDeg));  // the tilted axes are 20 deg off
+}
+
 TEST(ArmSkillsTest, AnAppleLostWhilePullingBackIsCalledAbsentOnlyWhenTheLookAfterFindsItGone) {
   for (const bool fell : {true, false}) {
     Rig rig;
@@ -1372,7 +1422,7 @@ TEST(ArmSkillsTest, TheSearchArmGivesWayToAMoveTheOtherArmBeganAsItsOwnWasSent) 
   struct Run {
     std::size_t observations = 0;
     int holds = 0;
-    std::string recoveries;
+    std::string timings;
     bool reached_viewpoint_one = false;
   };
   // The other arm is heard `heard_after_s` after this arm sent its first move (to viewpoint 1),
@@ -1394,28 +1444,28 @@ TEST(ArmSkillsTest, TheSearchArmGivesWayToAMoveTheOtherArmBeganAsItsOwnWasSent) 
     Run r;
     r.observations = rig.observations.size();
     r.holds = rig.driver.holds;
-    r.recoveries = rig.skills.recoveries();
+    r.timings = rig.skills.motionTimings();
     for (const ViewpointObservation& o : rig.observations) {
       r.reached_viewpoint_one |= (o.frame.joints - placed->scan_viewpoints[0]).cwiseAbs().maxCoeff() < 0.02;
     }
     return r;
   };
   const Run search = scan(ArmRole::kSearch, -0.02, 0.1);
-  EXPECT_EQ(search.observations, 1U) << search.recoveries;
+  EXPECT_EQ(search.observations, 1U) << search.timings;
   EXPECT_FALSE(search.reached_viewpoint_one);
   EXPECT_GE(search.holds, 1);
-  EXPECT_NE(search.recoveries.find("viewpoint 1/2: yielded"), std::string::npos) << search.recoveries;
-  EXPECT_NE(search.recoveries.find("planned again"), std::string::npos) << search.recoveries;
+  EXPECT_NE(search.timings.find("viewpoint 1/2: yielded"), std::string::npos) << search.timings;
+  EXPECT_NE(search.timings.find("planned again"), std::string::npos) << search.timings;
   // The Grasp arm goes on: the Search arm is the one to give way.
   // (Standing in the other arm there, as a fake lets it, it does not get back to viewpoint 2.)
   const Run grasp = scan(ArmRole::kGrasp, -0.02, 0.1);
-  EXPECT_TRUE(grasp.reached_viewpoint_one) << grasp.recoveries;
-  EXPECT_EQ(grasp.recoveries.find("yielded"), std::string::npos) << grasp.recoveries;
+  EXPECT_TRUE(grasp.reached_viewpoint_one) << grasp.timings;
+  EXPECT_EQ(grasp.timings.find("yielded"), std::string::npos) << grasp.timings;
   // A move the other arm began well after this one's was sent was checked by the other arm
   // against it: no reason to give way to it.
   const Run later = scan(ArmRole::kSearch, 0.5, 0.6);
-  EXPECT_TRUE(later.reached_viewpoint_one) << later.recoveries;
-  EXPECT_EQ(later.recoveries.find("yielded"), std::string::npos) << later.recoveries;
+  EXPECT_TRUE(later.reached_viewpoint_one) << later.timings;
+  EXPECT_EQ(later.timings.find("yielded"), std::string::npos) << later.timings;
 }
 
 TEST(ArmSkillsTest, AnArmAHairPastAJointLimitMovesOnAndOneFurtherPastIsRefused) {
