@@ -31,6 +31,8 @@ constexpr double kPinholeRangeShare = 0.35;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
+/// Two apple centres this close are one apple (the graph's association radius, 5 cm since session 11).
+constexpr double kSameAppleM = 0.05;
 /// A held apple whose size no grasp measured (a restart found it in the cup): a large one, 85 mm
 /// (typical apples measure 65-90 mm, US Apple Association size grades).
 constexpr double kUnknownAppleRadiusM = 0.0425;
@@ -630,6 +632,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     s << what << ": blocked: the arm stopped " << (at.position - goal).cwiseAbs().maxCoeff()
       << " rad short of the goal after " << after_s << " s (it met something the plan did not know of)";
     m.reason = s.str();
+    m.blocked = true;
     extendTrail(at.position);
     return m;
   };
@@ -1431,6 +1434,19 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     const auto along = [&](const Eigen::Vector3d& a, double roll, double from_skin) {
       return turnedAboutToolAxis(lookAtPose(centre - a * (radius + from_skin), centre, reference), roll);
     };
+    // A line the cup was stopped on before, for this apple, by something no map shows stops it
+    // again (orchard_row seed 12: two feels for apple 3's skin blocked 4 s in at the same place,
+    // a twig the camera had not mapped): every other line first.
+    const auto blocked_before = [&](const Eigen::Vector3d& a) {
+      return std::any_of(blocked_lines_.begin(), blocked_lines_.end(), [&](const BlockedLine& b) {
+        return (b.centre - centre).norm() < kSameAppleM && b.axis.dot(a) > std::cos(10.0 * kPi / 180.0);
+      });
+    };
+    std::stable_partition(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& a) { return !blocked_before(a); });
+    const auto blocked_axes = static_cast<std::size_t>(std::count_if(distinct.begin(), distinct.end(), blocked_before));
+    if (blocked_axes > 0) {
+      timings_ += (timings_.empty() ? "" : "; ") + std::to_string(blocked_axes) + " axis/axes blocked before on this apple tried last";
+    }
     for (std::size_t k = 0; k < distinct.size(); ++k) {
       for (const double roll : kToolRolls) {
         bool open = true;
@@ -1525,9 +1541,18 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
                             : 0.0;
   Eigen::Isometry3d contact =
       lookAtPose(centre - axis * (radius + config_.grasp.contact_offset_m + before), centre, reference);
+  const auto note_blocked = [&](const Motion& mv) {
+    if (!mv.blocked) return;
+    constexpr std::size_t kBlockedLinesKept = 64;
+    if (blocked_lines_.size() >= kBlockedLinesKept) blocked_lines_.erase(blocked_lines_.begin());
+    blocked_lines_.push_back({centre, axis});
+  };
   const Motion touch = moveToPose(contact, "contact " + fmt(contact.translation()));
   if (touch.aborted) return aborted(touch.reason);
-  if (!touch.ok) return fail(touch.reason);
+  if (!touch.ok) {
+    note_blocked(touch);
+    return fail(touch.reason);
+  }
   driver_.setVacuum(true);
   // Started short of the skin on purpose, or about to feel for it: no point waiting the full
   // seal time here (a cup that touches seals within tenths of a second).
@@ -1557,6 +1582,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     const Motion feel = guardedMove(deepest, config_.grasp.feel_speed_m_s, has_seal, "feeling for the skin " + fmt(deepest.translation()));
     if (feel.aborted) return aborted(feel.reason);
     if (feel.planned && !feel.ok) {
+      note_blocked(feel);
       driver_.setVacuum(false);
       return fail(feel.reason);
     }
@@ -1580,7 +1606,10 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
     deeper.translation() += axis * 0.01;
     const Motion step = moveToPose(deeper, "creep " + fmt(deeper.translation()));
     if (step.aborted) return aborted(step.reason);
-    if (!step.ok) break;
+    if (!step.ok) {
+      note_blocked(step);
+      break;
+    }
     contact = deeper;
     describeCrept(advanced);
     seal_began = driver_.now();

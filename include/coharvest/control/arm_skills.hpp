@@ -179,6 +179,9 @@ class ArmSkills {
     /// Stopped early to give way: the other arm began a move across this one's path at about
     /// the time it was sent (see execute); planned is false, so callers plan again from here.
     bool yielded = false;
+    /// Stopped by something the plan did not know of (execute's stall check, or far short of
+    /// its goal at the end).
+    bool blocked = false;
     std::string reason;
     /// ok: the configurations the move went through, its start and goal included (the ends of
     /// its straight joint segments): a way back known to be free in the world.
@@ -318,6 +321,13 @@ class ArmSkills {
   /// OtherArmReading::trajectory_start_s of the newest reading of it (< 0: none heard).
   double other_trajectory_start_s_ = -1.0;
   int yield_replans_ = 0;  ///< nesting depth of replannedAfterYield
+  /// Approach lines the cup was stopped on by something no map showed (execute's `blocked`),
+  /// with the apple's centre then: for that apple they are tried after every other line.
+  struct BlockedLine {
+    Eigen::Vector3d centre;
+    Eigen::Vector3d axis;
+  };
+  std::vector<BlockedLine> blocked_lines_;
   std::optional<WoodMap> wood_map_;
   std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
   /// Where the arm stood still and published a viewpoint (its green nodes), and with which

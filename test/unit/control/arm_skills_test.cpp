@@ -408,6 +408,52 @@ TEST(ArmSkillsTest, ApproachTurnsTheWristWhereTheCameraWouldMeetSomethingBetween
   EXPECT_GT(axis_at_seal->dot((kAppleA - tcp_halfway).normalized()), std::cos(10.0 * kDeg));  // the tilted axes are 20 deg off
 }
 
+TEST(ArmSkillsTest, ALineTheCupWasStoppedOnIsTriedLastWhenTheSameAppleIsApproachedAgain) {
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  // Twigs no camera mapped across the first line 4 cm before the skin: the cup gets no nearer
+  // the apple than that within 8 degrees of that line. Where the line is comes from the first
+  // approach's contact move.
+  std::optional<Eigen::Vector3d> twig;
+  const double at = 0.04 + 0.04;
+  std::optional<Eigen::Vector3d> first_axis;
+  rig.driver.blocks = [&](const core::JointVector6& q) {
+    const Eigen::Vector3d tcp = poses.worldTTcp(q).translation();
+    return twig && (tcp - kAppleA).norm() < at - 0.005 && (kAppleA - tcp).normalized().dot(*first_axis) > std::cos(8.0 * kDeg);
+  };
+  rig.driver.on_wait = [&](double) {
+    const Eigen::Isometry3d tcp = poses.worldTTcp(rig.driver.joints()->position);
+    if (!twig && std::abs((tcp.translation() - kAppleA).norm() - at) < 0.012 && !rig.driver.trajectories.empty()) {
+      // Only on the approach's last stretch, pointing at the apple (the straight joint move
+      // there bows up to ~9 degrees off the line).
+      if (tcp.linear().col(2).dot((kAppleA - tcp.translation()).normalized()) > 0.98) {
+        twig = tcp.translation();
+        first_axis = (kAppleA - tcp.translation()).normalized();
+      }
+    }
+  };
+  const SkillOutcome first = rig.skills.run(ArmTask{32, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(twig.has_value()) << first.reason;
+  ASSERT_FALSE(first.succeeded());
+  EXPECT_NE(first.reason.find("blocked"), std::string::npos) << first.reason;
+  // The arm is back where it looked from (the fake puts it there) and tries the apple again:
+  // from there the same line would meet the same twigs.
+  rig.driver.holdPosition(rig.config.initial_q);
+  rig.driver.waitFor(0.1);  // a frame from there
+  std::optional<Eigen::Vector3d> axis_at_seal;
+  rig.driver.on_wait = [&](double) {
+    if (!axis_at_seal && rig.driver.gripper()->holding) axis_at_seal = poses.worldTTcp(rig.driver.joints()->position).linear().col(2);
+  };
+  const SkillOutcome again = rig.skills.run(ArmTask{33, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(again.succeeded()) << again.reason << " | " << rig.skills.motionTimings();
+  EXPECT_NE(rig.skills.motionTimings().find("1 axis/axes blocked before on this apple tried last"), std::string::npos)
+      << rig.skills.motionTimings();
+  ASSERT_TRUE(axis_at_seal.has_value());
+  EXPECT_LT(axis_at_seal->dot(*first_axis), std::cos(10.0 * kDeg));
+}
+
 TEST(ArmSkillsTest, AnAppleLostWhilePullingBackIsCalledAbsentOnlyWhenTheLookAfterFindsItGone) {
   for (const bool fell : {true, false}) {
     Rig rig;
