@@ -1459,7 +1459,7 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
         }
         if (!open) continue;
         if (open_lines.empty() && (k > 0 || roll != 0.0)) {
-          line_note = ", approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
+          line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
                       std::to_string(std::lround(roll * 180.0 / kPi)) + " deg): the first whose line to the skin is free";
         }
         open_lines.push_back({distinct[k], roll});
@@ -1473,22 +1473,20 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
           open_lines.push_back({a, 0.0});
         }
       }
-      line_note = ", no line to the skin free all along";
+      line_note = "no line to the skin free all along";
     }
     if (open_lines.empty()) {
       for (const Eigen::Vector3d& a : distinct) open_lines.push_back({a, 0.0});
     }
   }
-  if (!line_note.empty()) timings_ += (timings_.empty() ? "" : "; ") + line_note.substr(2);
+  if (!line_note.empty()) timings_ += (timings_.empty() ? "" : "; ") + line_note;
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
     Motion m;
     Eigen::Isometry3d pre;
     for (std::size_t a = 0; a < (iteration == 0 ? open_lines.size() : 1); ++a) {
-      pre = lookAtPose(centre - (iteration == 0 ? open_lines[a].axis : axis) * (radius + config_.grasp.standoff_m), centre, reference);
-      if (iteration == 0) {
-        axis = open_lines[a].axis;
-        pre = turnedAboutToolAxis(pre, open_lines[a].roll);
-      }
+      if (iteration == 0) axis = open_lines[a].axis;
+      pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
+      if (iteration == 0) pre = turnedAboutToolAxis(pre, open_lines[a].roll);
       m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
       if (m.ok || m.aborted || m.planned) break;
     }
