@@ -1351,6 +1351,30 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   approach_began_ = trail_.size();
   held_centre_.reset();
   held_radius_m_ = 0.0;
+  SkillOutcome o = sealOnTheApple(task);
+  const std::optional<GripperReading> grip = driver_.gripper();
+  if (o.result != SkillResult::kFailed || (grip && grip->holding) || approach_began_ == 0 || approach_began_ > trail_.size()) {
+    return o;
+  }
+  // A failed approach leaves the cup in the canopy, and the next command planned its first move
+  // from there: orchard_row seed 12 at b987814, a MOVE_ALONG's first leg was a 4.3 s detour
+  // planned among the branches, and the wrist links knocked three apples off on it. Out the way
+  // the cup came in first, as PLACE leaves (the neighbours' cores still obstacles); the reason
+  // stays the approach's, which the coordinator reads.
+  const core::JointVector6 node = trail_[approach_began_ - 1];
+  if ((node - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) return o;
+  const std::vector<core::JointVector6> trail = trail_;  // the moves out extend trail_
+  carveApproachTrail(trail);
+  const WayOut out = outTheWayTheCupCameIn(trail);
+  timings_ += (timings_.empty() ? "" : "; ") +
+              std::string(out.at_node  ? "after the failed approach, back at the node it began from"
+                          : out.aborted ? "after the failed approach, leaving the tree aborted: " + out.reason
+                                        : "after the failed approach, not back at its node (" +
+                                              std::to_string(out.retraced.size()) + " trail point(s) out): " + out.refused);
+  return o;
+}
+
+SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   std::string reason;
   std::optional<PerceivedFrame> frame = stillFrame(reason);
   if (!frame) return abort_.load() ? aborted(reason) : fail("approach: " + reason);
@@ -1782,6 +1806,67 @@ ArmSkills::Motion ArmSkills::payWayBack() {
   return m;
 }
 
+void ArmSkills::carveApproachTrail(const std::vector<core::JointVector6>& trail) {
+  if (!wood_map_ || approach_began_ == 0 || approach_began_ > trail.size()) return;
+  // The links swept the approach's trail moments ago: what the map holds there is a branch
+  // that gave way or a misreading. Left in, it refused the way out a few per cent along it
+  // (orchard_row seeds 11-13: 6 of 36 PLACEs), and the detour to the bin planned from in the
+  // canopy dragged the apple (not checked then) through the branches (2 of those 6 lost it).
+  std::vector<Eigen::VectorXd> travelled(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1), trail.end());
+  travelled.emplace_back(currentJoints());
+  constexpr double kSweepStepRad = 0.02;  // ~2 cm at the cup, within woodCarveMargin()
+  const std::size_t carved = wood_map_->carveSweep(model_, world_T_root_, travelled, woodCarveMargin(), kSweepStepRad);
+  if (carved > 0) {
+    timings_ += (timings_.empty() ? "" : "; ") + std::string("cleared ") + std::to_string(carved) +
+                " wood voxel(s) on the approach's way in";
+  }
+}
+
+ArmSkills::WayOut ArmSkills::outTheWayTheCupCameIn(const std::vector<core::JointVector6>& trail) {
+  WayOut way;
+  const core::JointVector6 node = trail[approach_began_ - 1];
+  const Motion out = moveToJoints(node, "out of the tree the way the cup came in", planning::PathSearch::kStraightOnly);
+  if (out.aborted) {
+    way.aborted = true;
+    way.reason = out.reason;
+    return way;
+  }
+  if (!out.ok) way.refused = out.reason;
+  way.at_node = out.ok;
+  if (out.ok || out.planned) return way;
+  // The one straight joint move to the node leaves the way the cup came in, through what the
+  // approach went round or the camera mapped since; the approach's own moves do not (their
+  // sweep is carved, carveApproachTrail). From each point the arm reaches, the straight move to
+  // the point of them nearest the node that the checker passes. orchard_row seed 11: out
+  // refused 1 % of the way, the fold too, the detour planned to the bin from in the canopy
+  // swept the held apple through five others.
+  const std::vector<core::JointVector6> way_out(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1),
+                                                trail.end());  // the node first
+  std::size_t reached = way_out.size();
+  while (reached > 0) {
+    updateOtherArm();
+    updateWoodObstacles();
+    const core::JointVector6 here = currentJoints();
+    std::optional<std::size_t> to;
+    for (std::size_t j = 0; j < reached && !to; ++j) {
+      if ((way_out[j] - here).cwiseAbs().maxCoeff() >= 1e-3 && checker_.checkMotion(here, way_out[j]).valid) to = j;
+    }
+    if (!to) break;
+    const Motion step =
+        moveToJoints(way_out[*to], "out of the tree along the approach's own moves", planning::PathSearch::kStraightOnly);
+    if (step.aborted) {
+      way.aborted = true;
+      way.reason = step.reason;
+      return way;
+    }
+    if (!step.ok) break;
+    reached = *to;
+    if (reached > 0) way.retraced.push_back(way_out[reached]);
+  }
+  way.at_node = reached == 0;
+  return way;
+}
+
 SkillOutcome ArmSkills::place(const ArmTask&) {
   const core::JointVector6 left = currentJoints();
   // The apple in the cup is part of the arm until it is released: on orchard_row (seeds 11-13,
@@ -1837,64 +1922,21 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     // hangs a diameter beyond the cup, and folding where it was picked swept it through the
     // fruit and wood beside it (orchard_row at 767b3e9: seals gave way 0.5-0.65 s into the fold,
     // 150-390 N). The approach began at the node the arm comes back to.
-    if (wood_map_ && approach_began_ > 0 && approach_began_ <= trail.size()) {
-      // The links swept the approach's trail moments ago: what the map holds there is a branch
-      // that gave way or a misreading. Left in, it refused the way out a few per cent along it
-      // (orchard_row seeds 11-13: 6 of 36 PLACEs), and the detour to the bin planned from in the
-      // canopy dragged the apple (not checked then) through the branches (2 of those 6 lost it).
-      std::vector<Eigen::VectorXd> travelled(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1), trail.end());
-      travelled.emplace_back(currentJoints());
-      constexpr double kSweepStepRad = 0.02;  // ~2 cm at the cup, within woodCarveMargin()
-      const std::size_t carved = wood_map_->carveSweep(model_, world_T_root_, travelled, woodCarveMargin(), kSweepStepRad);
-      if (carved > 0) {
-        timings_ += (timings_.empty() ? "" : "; ") + std::string("cleared ") + std::to_string(carved) +
-                    " wood voxel(s) on the approach's way in";
-      }
-    }
     if (approach_began_ > 0 && approach_began_ <= trail.size()) {
+      carveApproachTrail(trail);
       const core::JointVector6 node = trail[approach_began_ - 1];
       from_node = (node - currentJoints()).cwiseAbs().maxCoeff() < 1e-3;
       if (!from_node) {
-        const Motion out = moveToJoints(node, "out of the tree the way the cup came in", planning::PathSearch::kStraightOnly);
+        WayOut out = outTheWayTheCupCameIn(trail);
         if (out.aborted) return aborted(out.reason);
-        if (!out.ok && step_refused.empty()) step_refused = out.reason;
-        // The one straight joint move to the node leaves the way the cup came in, through what
-        // the approach went round or the camera mapped since; the approach's own moves do not
-        // (their sweep is carved above). From each point the arm reaches, the straight move to
-        // the point of them nearest the node that the checker passes. orchard_row seed 11: out
-        // refused 1 % of the way, the fold too, the detour planned to the bin from in the canopy
-        // swept the held apple through five others.
-        std::vector<core::JointVector6> retraced;
-        bool at_node = out.ok;
-        if (!out.ok && !out.planned) {
-          const std::vector<core::JointVector6> way_out(trail.begin() + static_cast<std::ptrdiff_t>(approach_began_ - 1),
-                                                        trail.end());  // the node first
-          std::size_t reached = way_out.size();
-          while (reached > 0) {
-            updateOtherArm();
-            updateWoodObstacles();
-            const core::JointVector6 here = currentJoints();
-            std::optional<std::size_t> to;
-            for (std::size_t j = 0; j < reached && !to; ++j) {
-              if ((way_out[j] - here).cwiseAbs().maxCoeff() >= 1e-3 && checker_.checkMotion(here, way_out[j]).valid) to = j;
-            }
-            if (!to) break;
-            const Motion step = moveToJoints(way_out[*to], "out of the tree along the approach's own moves",
-                                             planning::PathSearch::kStraightOnly);
-            if (step.aborted) return aborted(step.reason);
-            if (!step.ok) break;
-            reached = *to;
-            if (reached > 0) retraced.push_back(way_out[reached]);
-          }
-          at_node = reached == 0;
-        }
-        if (at_node) {
+        if (!out.refused.empty() && step_refused.empty()) step_refused = out.refused;
+        if (out.at_node) {
           // Back in, the arm returns to the node: the points on the way out stay behind.
           backed.push_back(node);
           next = approach_began_ - 1;
           from_node = true;
         } else {
-          backed.insert(backed.end(), retraced.begin(), retraced.end());
+          backed.insert(backed.end(), out.retraced.begin(), out.retraced.end());
         }
       }
     }

@@ -207,6 +207,25 @@ class ArmSkills {
   [[nodiscard]] Motion replannedAfterYield(Motion m, const std::function<Motion()>& again);
   [[nodiscard]] Motion moveToJoints(const core::JointVector6& goal, const std::string& what,
                                     planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
+  /// Clears the wood map along the last approach's trail (trail's points from the node the
+  /// approach began at, and where the arm stands): the links swept it moments ago.
+  void carveApproachTrail(const std::vector<core::JointVector6>& trail);
+  /// How the arm left the tree after an approach (outTheWayTheCupCameIn).
+  struct WayOut {
+    bool at_node = false;  ///< back at the node the approach began from
+    bool aborted = false;
+    std::string reason;   ///< why it was aborted
+    std::string refused;  ///< why the one straight move to the node was not made (empty: it was)
+    /// Not at the node: the trail points it stepped out through, in order.
+    std::vector<core::JointVector6> retraced;
+  };
+  /// Out of the tree the way the cup came in, `trail` being trail_ as the approach left it: the
+  /// straight joint move to the node the approach began from, else, from each point the arm
+  /// reaches, the straight move to the trail point nearest the node that the checker passes.
+  /// Needs 0 < approach_began_ <= trail.size().
+  [[nodiscard]] WayOut outTheWayTheCupCameIn(const std::vector<core::JointVector6>& trail);
+  /// APPROACH_AND_GRASP from the node it begins at (approachAndGrasp's trail and cores set).
+  [[nodiscard]] SkillOutcome sealOnTheApple(const ArmTask& task);
   /// PLACE's way from the fold back to where it left (the node the approach began from, or
   /// where PLACE began): the trail points it stepped out through, nearest the fold first.
   struct WayBack {

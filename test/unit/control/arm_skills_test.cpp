@@ -588,6 +588,33 @@ TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
   EXPECT_FALSE(rig.driver.vacuum_commands.back());  // vacuum off again
 }
 
+TEST(ArmSkillsTest, AFailedApproachLeavesTheTreeTheWayTheCupCameInBeforeItReports) {
+  Rig rig;
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [](const core::JointVector6&) { return false; };
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const core::JointVector6 node = rig.driver.joints()->position;
+  const SkillOutcome outcome = rig.skills.run(ArmTask{7, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_EQ(outcome.result, SkillResult::kFailed);
+  // The coordinator reads the approach's own reason; leaving the tree adds nothing to it.
+  EXPECT_TRUE(outcome.reason.starts_with("grasp: the cup did not seal")) << outcome.reason;
+  // The cup went in to the apple's skin, and came out again to the node it began at, by the
+  // straight joint move, before the command ended.
+  ASSERT_GE(rig.driver.trajectories.size(), 3u);
+  const planning::JointTrajectory& out = rig.driver.trajectories.back();
+  EXPECT_LT((poses.worldTTcp(out.segments.front().from).translation() - kAppleA).norm(), 0.1);
+  EXPECT_LT((out.segments.back().to - node).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.joints()->position - node).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_NE(rig.skills.motionTimings().find("after the failed approach, back at the node it began from"), std::string::npos)
+      << rig.skills.motionTimings();
+  // An approach that never left the node has nothing to leave.
+  const std::size_t sent = rig.driver.trajectories.size();
+  rig.perception.apples.clear();
+  const SkillOutcome absent = rig.skills.run(ArmTask{8, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_TRUE(absent.target_absent) << absent.reason;
+  EXPECT_EQ(rig.driver.trajectories.size(), sent);
+}
+
 TEST(ArmSkillsTest, ApproachCallsATargetTooNarrowForAnAppleAbsentWithoutSwitchingTheVacuumOn) {
   // A leaf edge the detector took for an apple: from the pre-grasp pose depth measures it 1.4 cm across.
   Rig rig;
