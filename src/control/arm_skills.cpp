@@ -841,8 +841,8 @@ ArmSkills::Motion ArmSkills::replannedAfterYield(Motion m, const std::function<M
 }
 
 planning::MoveResult ArmSkills::planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
-                                           planning::PathSearch search) {
-  planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp, 1, search);
+                                           planning::PathSearch search, std::uint32_t rrt_iterations) {
+  planning::MoveResult move = planner_.planToPose(checker_, start, world_T_tcp, 1, search, rrt_iterations);
   if (!move.planned() && (move.status == planning::MoveStatus::kNoIkSolution ||
                           move.status == planning::MoveStatus::kGoalInvalid ||
                           (search == planning::PathSearch::kStraightOnly && move.status == planning::MoveStatus::kNoPathFound))) {
@@ -850,7 +850,7 @@ planning::MoveResult ArmSkills::planToPose(const core::JointVector6& start, cons
     for (const double roll : std::span(kToolRolls).subspan(1)) {
       if (abort_.load()) break;
       planning::MoveResult alternative =
-          planner_.planToPose(checker_, start, turnedAboutToolAxis(world_T_tcp, roll), 1, search);
+          planner_.planToPose(checker_, start, turnedAboutToolAxis(world_T_tcp, roll), 1, search, rrt_iterations);
       if (alternative.planned()) {
         move = std::move(alternative);
         break;
@@ -861,17 +861,56 @@ planning::MoveResult ArmSkills::planToPose(const core::JointVector6& start, cons
 }
 
 ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
-                                        planning::PathSearch search) {
+                                        planning::PathSearch search, std::uint32_t rrt_iterations) {
   updateOtherArm();
   updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
-  const planning::MoveResult move = planToPose(start, world_T_tcp, search);
+  const planning::MoveResult move = planToPose(start, world_T_tcp, search, rrt_iterations);
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
   plan_s_ = -1.0;
-  return replannedAfterYield(std::move(m), [&] { return moveToPose(world_T_tcp, what, search); });
+  return replannedAfterYield(std::move(m), [&] { return moveToPose(world_T_tcp, what, search, rrt_iterations); });
+}
+
+planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
+                                                        bool whole_line, std::string& along_line) {
+  planning::MoveResult move = planToPose(start, world_T_tcp, planning::PathSearch::kStraightOnly);
+  if (move.planned() || move.status == planning::MoveStatus::kCancelled) return move;
+  // The straight joint move over several centimetres bows off the tool's line and was refused
+  // where 1 cm steps along it went through (orchard_row: 8 of 8 refused feels in three runs,
+  // then up to 13 steps of ~0.7 s each). Through IK points 1 cm apart along the line instead,
+  // each step checked: one trajectory.
+  constexpr double kLineStepM = 0.01;
+  std::vector<core::JointVector6> path = planner_.alongLine(checker_, start, world_T_tcp, kLineStepM);
+  if (path.size() < 2) return move;
+  const double short_m = (world_T_tcp.translation() - poses_.worldTTcp(path.back()).translation()).norm();
+  if (whole_line && short_m > 1e-3) return move;
+  const double line_cm = 100.0 * (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm();
+  along_line = " (along the line, " + std::to_string(path.size() - 1) + " step(s) of at most 1 cm free of " +
+               std::to_string(std::lround(line_cm)) + " cm; " + move.reason + ")";
+  move.status = planning::MoveStatus::kPlanned;
+  move.reason.clear();
+  move.direct = false;
+  move.path = std::move(path);
+  move.trajectory = planning::timeParameterize(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
+  return move;
+}
+
+ArmSkills::Motion ArmSkills::lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
+  updateOtherArm();
+  updateWoodObstacles();
+  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
+  const core::JointVector6 start = currentJoints();
+  const auto planning_began = std::chrono::steady_clock::now();
+  std::string along_line;
+  const planning::MoveResult move = planStraightOrAlongLine(start, world_T_tcp, true, along_line);
+  plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
+  if (!along_line.empty()) timings_ += (timings_.empty() ? "" : "; ") + what.substr(0, what.find(" (")) + along_line;
+  Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
+  plan_s_ = -1.0;
+  return replannedAfterYield(std::move(m), [&] { return lineMove(world_T_tcp, what); });
 }
 
 ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,
@@ -881,26 +920,9 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
-  planning::MoveResult move = planToPose(start, world_T_tcp, planning::PathSearch::kStraightOnly);
+  // As far along the line as it is free: the feel stops at the seal anyway.
   std::string along_line;
-  if (!move.planned() && move.status != planning::MoveStatus::kCancelled) {
-    // The straight joint move over several centimetres bows off the tool's line and was refused
-    // where 1 cm steps along it went through (orchard_row: 8 of 8 refused feels in three runs,
-    // then up to 13 steps of ~0.7 s each). Through IK points 1 cm apart along the line instead,
-    // each step checked, as far as they are free: one trajectory, stopped at the seal.
-    constexpr double kLineStepM = 0.01;
-    std::vector<core::JointVector6> path = planner_.alongLine(checker_, start, world_T_tcp, kLineStepM);
-    if (path.size() > 1) {
-      const double line_cm = 100.0 * (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm();
-      along_line = " (along the line, " + std::to_string(path.size() - 1) + " step(s) of at most 1 cm free of " +
-                   std::to_string(std::lround(line_cm)) + " cm; " + move.reason + ")";
-      move.status = planning::MoveStatus::kPlanned;
-      move.reason.clear();
-      move.direct = false;
-      move.path = std::move(path);
-      move.trajectory = planning::timeParameterize(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
-    }
-  }
+  planning::MoveResult move = planStraightOrAlongLine(start, world_T_tcp, false, along_line);
   if (move.planned() && !move.trajectory.segments.empty()) {
     // Slowed as a whole (every segment's times stretched alike), so the checked straight path
     // and the trapezoid's shape stay as planned.
@@ -1569,7 +1591,17 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     if (blocked_lines_.size() >= kBlockedLinesKept) blocked_lines_.erase(blocked_lines_.begin());
     blocked_lines_.push_back({centre, axis});
   };
-  const Motion touch = moveToPose(contact, "contact " + fmt(contact.translation()));
+  // The contact pose is a few centimetres along the line from the pre-grasp pose: straight, or
+  // along the line where the straight joint move bows off it, and a capped search only then.
+  // orchard_row seeds 11-15 at b987814: 38 contact moves went round by RRT-Connect (1-5.7 s of
+  // motion, up to 4 s of planning, all but one ending in a seal), and 11 searched the whole 5000
+  // iterations (~9.5 s each) and found nothing.
+  constexpr std::uint32_t kContactRrtIterations = 2500;
+  const std::string touch_what = "contact " + fmt(contact.translation());
+  Motion touch = lineMove(contact, touch_what);
+  if (!touch.ok && !touch.planned && !touch.aborted) {
+    touch = moveToPose(contact, touch_what, planning::PathSearch::kStraightOrRrt, kContactRrtIterations);
+  }
   if (touch.aborted) return aborted(touch.reason);
   if (!touch.ok) {
     note_blocked(touch);

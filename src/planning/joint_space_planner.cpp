@@ -889,7 +889,7 @@ JointSpacePlanner::JointSpacePlanner(const core::RobotModel& model, JointSpacePl
 
 MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                          const Eigen::Isometry3d& world_T_tip, std::uint32_t seed,
-                                         PathSearch search) const {
+                                         PathSearch search, std::uint32_t max_iterations) const {
   const Eigen::Isometry3d base_T_tip = (checker.worldTRoot() * root_T_ik_base_).inverse() * world_T_tip;
   const std::vector<core::JointVector6> solutions = ik_.solveNear(base_T_tip, start);
   if (solutions.empty()) {
@@ -906,7 +906,7 @@ MoveResult JointSpacePlanner::planToPose(const ArmCollisionChecker& checker, con
   for (const core::JointVector6& goal : solutions) {
     const StateValidity v = checker.check(goal);
     if (v == StateValidity::kValid) {
-      return planToJoints(checker, start, goal, seed, search);
+      return planToJoints(checker, start, goal, seed, search, max_iterations);
     }
     refused.push_back(checker.explain(goal).describe());
   }
@@ -939,8 +939,9 @@ std::vector<core::JointVector6> JointSpacePlanner::alongLine(const ArmCollisionC
 
 MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                            const core::JointVector6& goal, std::uint32_t seed,
-                                           PathSearch search) const {
+                                           PathSearch search, std::uint32_t max_iterations) const {
   MoveResult result;
+  const std::uint32_t budget = max_iterations > 0 ? std::min(max_iterations, config_.max_iterations) : config_.max_iterations;
   if (checker.model().dof() != 6) {
     throw std::invalid_argument("JointSpacePlanner: the checker's model has " + std::to_string(checker.model().dof()) +
                                 " joints, the planner's UR arm 6");
@@ -1001,7 +1002,7 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
       }
       problem->setStartAndGoalStates(start_state, goal_state);
       const internal::BudgetedSolve solve =
-          internal::solveRrtConnect(si, problem, config_.rrt_range_rad, config_.max_iterations, cancelled_);
+          internal::solveRrtConnect(si, problem, config_.rrt_range_rad, budget, cancelled_);
       result.iterations += solve.iterations;
       if (solve.cancelled) {
         result.status = MoveStatus::kCancelled;
@@ -1011,7 +1012,7 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
       if (!solve.solved) {
         result.status = MoveStatus::kNoPathFound;
         result.reason = "the straight move collides and RRT-Connect found no path within " +
-                        std::to_string(config_.max_iterations) + " iterations";
+                        std::to_string(budget) + " iterations";
         return {};
       }
       const auto& solution = *problem->getSolutionPath()->as<og::PathGeometric>();

@@ -250,8 +250,18 @@ class ArmSkills {
   /// (the way back is still owed then).
   [[nodiscard]] Motion fromTheFold(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
                                    const std::string& what);
+  /// `rrt_iterations` > 0 caps RRT-Connect below motion.planner_iterations for this move.
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
-                                  planning::PathSearch search = planning::PathSearch::kStraightOrRrt);
+                                  planning::PathSearch search = planning::PathSearch::kStraightOrRrt,
+                                  std::uint32_t rrt_iterations = 0);
+  /// The tool to `world_T_tcp` on the straight line: the straight joint move, else through IK
+  /// points along the line when all of it is free; not planned otherwise (no search).
+  [[nodiscard]] Motion lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
+  /// The straight joint move to `world_T_tcp` (the tool turned as planToPose turns it), else the
+  /// IK points 1 cm apart along the line as far as they are free (`whole_line`: only when all
+  /// of it is), noted in `along_line`.
+  [[nodiscard]] planning::MoveResult planStraightOrAlongLine(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
+                                                             bool whole_line, std::string& along_line);
   /// The scan's move to a looked-at view: the collision-free IK solution nearest the current
   /// joints (the camera's roll is part of the view, so unlike moveToPose no other roll is
   /// tried), then the checked planner.
@@ -271,7 +281,7 @@ class ArmSkills {
   /// IK and the planner for a TCP pose, the tool turned about its axis where the pose as given
   /// has no free solution (the roll about the view axis is free).
   [[nodiscard]] planning::MoveResult planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
-                                                planning::PathSearch search);
+                                                planning::PathSearch search, std::uint32_t rrt_iterations = 0);
   /// When the current joints fail the checker with a self or ground contact, moves the arm out
   /// (back along -tool z, else a straight joint move to the nearest scan viewpoint, else to
   /// home_q), the contact it stands in tolerated for the first motion.recovery_relax_deg only.

@@ -301,10 +301,12 @@ class JointSpacePlanner {
   void setCancellation(std::function<bool()> cancelled) { cancelled_ = std::move(cancelled); }
 
   /// Move to `world_T_tip` (pose of the tip frame in the world), the arm standing where the
-  /// checker places it. Deterministic for a given seed.
+  /// checker places it. Deterministic for a given seed. `max_iterations` > 0 caps RRT-Connect's
+  /// budget below the config's for this move (a move of a few centimetres that needs thousands
+  /// of iterations is better refused early); 0: the config's.
   [[nodiscard]] MoveResult planToPose(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                       const Eigen::Isometry3d& world_T_tip, std::uint32_t seed = 1,
-                                      PathSearch search = PathSearch::kStraightOrRrt) const;
+                                      PathSearch search = PathSearch::kStraightOrRrt, std::uint32_t max_iterations = 0) const;
   /// The tip carried along the straight line from where `start` puts it to `world_T_tip`'s
   /// position (orientation as `world_T_tip`), through IK solutions every `step_m`, each nearest
   /// the one before and reached by a checked straight joint move: `start` first, then as many
@@ -312,10 +314,10 @@ class JointSpacePlanner {
   /// straight joint move between the ends bows off the line; these steps keep to it.
   [[nodiscard]] std::vector<core::JointVector6> alongLine(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                                           const Eigen::Isometry3d& world_T_tip, double step_m) const;
-  /// Move to a joint configuration.
+  /// Move to a joint configuration (`max_iterations` as for planToPose).
   [[nodiscard]] MoveResult planToJoints(const ArmCollisionChecker& checker, const core::JointVector6& start,
                                         const core::JointVector6& goal, std::uint32_t seed = 1,
-                                        PathSearch search = PathSearch::kStraightOrRrt) const;
+                                        PathSearch search = PathSearch::kStraightOrRrt, std::uint32_t max_iterations = 0) const;
 
  private:
   core::RobotModel model_;

@@ -197,6 +197,29 @@ TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
   for (std::size_t i = 0; i < again.path.size(); ++i) EXPECT_TRUE(again.path[i].isApprox(result.path[i]));
 }
 
+TEST_F(JointSpacePlannerTest, AMovesOwnIterationCapStopsTheSearchEarlierThanTheConfigsButNeverLater) {
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  const JointSpacePlanner planner(model_);
+  const MoveResult free_budget = planner.planToJoints(checker, left_, right_, 7);
+  ASSERT_TRUE(free_budget.planned()) << free_budget.reason;
+  ASSERT_GT(free_budget.iterations, 1U);
+  const MoveResult capped = planner.planToJoints(checker, left_, right_, 7, PathSearch::kStraightOrRrt, 1);
+  EXPECT_EQ(capped.status, MoveStatus::kNoPathFound);
+  EXPECT_LE(capped.iterations, 1U);
+  EXPECT_THAT(capped.reason, HasSubstr("found no path within 1 iterations"));
+  const MoveResult capped_pose =
+      planner.planToPose(checker, left_, model_.pose(right_, "tcp"), 7, PathSearch::kStraightOrRrt, 1);
+  EXPECT_EQ(capped_pose.status, MoveStatus::kNoPathFound) << capped_pose.reason;
+  // A cap above the config's budget does not raise it.
+  JointSpacePlannerConfig small;
+  small.max_iterations = 1;
+  const MoveResult above = JointSpacePlanner(model_, small).planToJoints(checker, left_, right_, 7, PathSearch::kStraightOrRrt, 100000);
+  EXPECT_THAT(above.reason, HasSubstr("found no path within 1 iterations"));
+}
+
 TEST_F(JointSpacePlannerTest, MotionIsFreeGivesCheckMotionsVerdictWhereverTheMoveIsHit) {
   // A thin plate that the sweeps cross for a few checked states only, and a box: a state
   // motionIsFree skipped would show as a move it passes and checkMotion refuses.
