@@ -1383,8 +1383,12 @@ SkillOutcome ArmSkills::approachAndGrasp(const ArmTask& task) {
   // planned among the branches, and the wrist links knocked three apples off on it. Out the way
   // the cup came in first, as PLACE leaves (the neighbours' cores still obstacles); the reason
   // stays the approach's, which the coordinator reads.
+  // An approach that only looked again from its node, the wrist turned (the look the node had
+  // before), is not in the tree: walking back from that cost 2-3 s for nothing (orchard_row seed
+  // 13 at 674f24b, three approaches that found no apple).
   const core::JointVector6 node = trail_[approach_began_ - 1];
-  if ((node - currentJoints()).cwiseAbs().maxCoeff() < 1e-3) return o;
+  constexpr double kLeftTheNodeM = 0.02;
+  if ((poses_.worldTTcp(node).translation() - poses_.worldTTcp(currentJoints()).translation()).norm() < kLeftTheNodeM) return o;
   const std::vector<core::JointVector6> trail = trail_;  // the moves out extend trail_
   carveApproachTrail(trail);
   const WayOut out = outTheWayTheCupCameIn(trail);
@@ -1466,6 +1470,7 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   struct ApproachLine {
     Eigen::Vector3d axis;
     double roll = 0.0;  // of the wrist about the axis, from the pose nearest the arm's now
+    double standoff_m = 0.0;  // of the pre-grasp pose from the skin
   };
   std::vector<ApproachLine> open_lines;
   std::string line_note;
@@ -1493,45 +1498,61 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     if (blocked_axes > 0) {
       timings_ += (timings_.empty() ? "" : "; ") + std::to_string(blocked_axes) + " axis/axes blocked before on this apple tried last";
     }
-    for (std::size_t k = 0; k < distinct.size(); ++k) {
-      for (const double roll : kToolRolls) {
-        bool open = true;
-        for (const double share : {1.0, 2.0 / 3.0, 1.0 / 3.0, 0.0}) {
-          const double from_skin = config_.grasp.contact_offset_m + share * (config_.grasp.standoff_m - config_.grasp.contact_offset_m);
-          if (!poseHasFreeSolution(along(distinct[k], roll, from_skin), false)) {
-            open = false;
-            break;
+    // Half the standoff only when no line is free at the whole of it: the pre-grasp pose is
+    // where the servo looks again from, but nearer the apple it lies inside the clearance the
+    // wood map keeps round the target, and less far out along a tilted axis. orchard_row seeds
+    // 11-15 at b987814 / f5fee21: 12 reachable apples were given up with no approach pose, most
+    // of them refused at the pre-grasp pose (no IK at the edge of the reach, or links in mapped
+    // wood) where the sim's truth found the grasp pose free.
+    const double standoffs[] = {config_.grasp.standoff_m, 0.5 * config_.grasp.standoff_m};
+    for (const double standoff : standoffs) {
+      for (std::size_t k = 0; k < distinct.size(); ++k) {
+        for (const double roll : kToolRolls) {
+          bool open = true;
+          for (const double share : {1.0, 2.0 / 3.0, 1.0 / 3.0, 0.0}) {
+            const double from_skin = config_.grasp.contact_offset_m + share * (standoff - config_.grasp.contact_offset_m);
+            if (!poseHasFreeSolution(along(distinct[k], roll, from_skin), false)) {
+              open = false;
+              break;
+            }
           }
+          if (!open) continue;
+          if (open_lines.empty() && (k > 0 || roll != 0.0 || standoff != standoffs[0])) {
+            line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
+                        std::to_string(std::lround(roll * 180.0 / kPi)) + " deg" +
+                        (standoff != standoffs[0] ? ", pre-grasp " + std::to_string(std::lround(standoff * 100.0)) + " cm from the skin" : "") +
+                        "): the first whose line to the skin is free";
+          }
+          open_lines.push_back({distinct[k], roll, standoff});
         }
-        if (!open) continue;
-        if (open_lines.empty() && (k > 0 || roll != 0.0)) {
-          line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
-                      std::to_string(std::lround(roll * 180.0 / kPi)) + " deg): the first whose line to the skin is free";
-        }
-        open_lines.push_back({distinct[k], roll});
       }
+      if (!open_lines.empty() || !(config_.grasp.standoff_m > 0.0)) break;
     }
     // None free all along: the ends alone, then every axis, so that the refusal the coordinator
     // hears is the planner's own.
     if (open_lines.empty()) {
       for (const Eigen::Vector3d& a : distinct) {
         if (poseHasFreeSolution(along(a, 0.0, config_.grasp.standoff_m)) && poseHasFreeSolution(along(a, 0.0, config_.grasp.contact_offset_m))) {
-          open_lines.push_back({a, 0.0});
+          open_lines.push_back({a, 0.0, config_.grasp.standoff_m});
         }
       }
       line_note = "no line to the skin free all along";
     }
     if (open_lines.empty()) {
-      for (const Eigen::Vector3d& a : distinct) open_lines.push_back({a, 0.0});
+      for (const Eigen::Vector3d& a : distinct) open_lines.push_back({a, 0.0, config_.grasp.standoff_m});
     }
   }
   if (!line_note.empty()) timings_ += (timings_.empty() ? "" : "; ") + line_note;
+  double standoff = config_.grasp.standoff_m;
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
     Motion m;
     Eigen::Isometry3d pre;
     for (std::size_t a = 0; a < (iteration == 0 ? open_lines.size() : 1); ++a) {
-      if (iteration == 0) axis = open_lines[a].axis;
-      pre = lookAtPose(centre - axis * (radius + config_.grasp.standoff_m), centre, reference);
+      if (iteration == 0) {
+        axis = open_lines[a].axis;
+        standoff = open_lines[a].standoff_m;
+      }
+      pre = lookAtPose(centre - axis * (radius + standoff), centre, reference);
       if (iteration == 0) pre = turnedAboutToolAxis(pre, open_lines[a].roll);
       m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
       if (m.ok || m.aborted || m.planned) break;

@@ -408,6 +408,32 @@ TEST(ArmSkillsTest, ApproachTurnsTheWristWhereTheCameraWouldMeetSomethingBetween
   EXPECT_GT(axis_at_seal->dot((kAppleA - tcp_halfway).normalized()), std::cos(10.0 * kDeg));  // the tilted axes are 20 deg off
 }
 
+TEST(ArmSkillsTest, APreGraspPoseOutOfReachOnEveryLineIsBroughtHalfWayNearerTheApple) {
+  // 1.6 m back from the skin along any of the approach's axes lies beyond the UR5's reach (apple
+  // A is 0.53 m from the shoulder, the reach about 0.95 m): every line is refused at its
+  // pre-grasp pose; at half that (0.8 m) some line is free.
+  ArmConfig config = graspConfig();
+  config.grasp.standoff_m = 1.6;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  std::optional<double> farthest_before_seal;
+  rig.driver.on_wait = [&](double) {
+    if (!rig.driver.vacuum_commands.empty()) return;
+    const double d = (poses.worldTTcp(rig.driver.joints()->position).translation() - kAppleA).norm();
+    farthest_before_seal = std::max(farthest_before_seal.value_or(0.0), d);
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{32, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_NE(rig.skills.motionTimings().find("pre-grasp 80 cm from the skin"), std::string::npos) << rig.skills.motionTimings();
+  // It went out to about 0.84 m from the centre (0.8 m from the skin) and not beyond.
+  ASSERT_TRUE(farthest_before_seal.has_value());
+  EXPECT_GT(*farthest_before_seal, 0.8);
+  EXPECT_LT(*farthest_before_seal, 0.9);
+}
+
 TEST(ArmSkillsTest, ALineTheCupWasStoppedOnIsTriedLastWhenTheSameAppleIsApproachedAgain) {
   Rig rig;
   rig.perception.apples = {kAppleA};
@@ -669,6 +695,9 @@ TEST(ArmSkillsTest, AnAppleMissedFromItsNodeIsLookedForAgainAsTheNodeFirstLooked
   const SkillOutcome absent = hidden.skills.run(ArmTask{3, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
   EXPECT_TRUE(absent.target_absent) << absent.reason;
   EXPECT_NE(absent.reason.find("looked again"), std::string::npos) << absent.reason;
+  // A look again from the same node is no way into the tree: nothing to walk back.
+  EXPECT_EQ(hidden.skills.motionTimings().find("after the failed approach"), std::string::npos) << hidden.skills.motionTimings();
+  EXPECT_LT((poses.worldTTcp(hidden.driver.joints()->position).translation() - node).norm(), 0.01);
 }
 
 TEST(ArmSkillsTest, AnAppleLeavesHideIsApproachedWhereTheGraphHasItAndFeltFor) {
