@@ -899,30 +899,21 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
 }
 
 ArmSkills::Motion ArmSkills::lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
-  updateOtherArm();
-  updateWoodObstacles();
-  if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
-  const core::JointVector6 start = currentJoints();
-  const auto planning_began = std::chrono::steady_clock::now();
-  std::string along_line;
-  const planning::MoveResult move = planStraightOrAlongLine(start, world_T_tcp, true, along_line);
-  plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
-  if (!along_line.empty()) timings_ += (timings_.empty() ? "" : "; ") + what.substr(0, what.find(" (")) + along_line;
-  Motion m = move.planned() ? execute(move, move.path.back(), what) : execute(move, start, what);
-  plan_s_ = -1.0;
+  // No speed limit: the trajectory keeps the joints' own timing.
+  Motion m = guardedMove(world_T_tcp, std::numeric_limits<double>::infinity(), {}, what, true);
   return replannedAfterYield(std::move(m), [&] { return lineMove(world_T_tcp, what); });
 }
 
 ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,
-                                         const std::function<bool()>& stop_when, const std::string& what) {
+                                         const std::function<bool()>& stop_when, const std::string& what,
+                                         bool whole_line) {
   updateOtherArm();
   updateWoodObstacles();
   if (std::optional<Motion> escape = escapeInvalidStart(what)) return *escape;
   const core::JointVector6 start = currentJoints();
   const auto planning_began = std::chrono::steady_clock::now();
-  // As far along the line as it is free: the feel stops at the seal anyway.
   std::string along_line;
-  planning::MoveResult move = planStraightOrAlongLine(start, world_T_tcp, false, along_line);
+  planning::MoveResult move = planStraightOrAlongLine(start, world_T_tcp, whole_line, along_line);
   if (move.planned() && !move.trajectory.segments.empty()) {
     // Slowed as a whole (every segment's times stretched alike), so the checked straight path
     // and the trapezoid's shape stay as planned.

@@ -275,9 +275,12 @@ class ArmSkills {
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what,
                                const std::function<bool()>& stop_when = {});
   /// The checked straight move to `world_T_tcp` (its tool turns as moveToPose tries them), timed
-  /// no faster than `tcp_speed_m_s` along the TCP's path, ended early where `stop_when` holds.
+  /// no faster than `tcp_speed_m_s` along the TCP's path, ended early where `stop_when` holds;
+  /// along the line as far as it is free where the straight joint move is refused (the feel
+  /// stops at the seal anyway), or only when all of it is (`whole_line`).
   [[nodiscard]] Motion guardedMove(const Eigen::Isometry3d& world_T_tcp, double tcp_speed_m_s,
-                                   const std::function<bool()>& stop_when, const std::string& what);
+                                   const std::function<bool()>& stop_when, const std::string& what,
+                                   bool whole_line = false);
   /// IK and the planner for a TCP pose, the tool turned about its axis where the pose as given
   /// has no free solution (the roll about the view axis is free).
   [[nodiscard]] planning::MoveResult planToPose(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
