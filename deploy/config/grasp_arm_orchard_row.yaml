@@ -98,7 +98,12 @@ status_hz: 2
 # collision checker's octree holds. Leaves are left out (the cup pushes through them).
 wood_map:
   enabled: true
-  voxel_m: 0.02                  # voxel and octree leaf edge
+  # Voxel and octree leaf edge. 1 cm, not the default 2: a voxel is checked as a whole cube, so a
+  # 2 cm map made every twig up to 2 cm thicker than it is; at 2 cm the links refused at approach
+  # poses lay 0.1-3.8 cm from the true wood (orchard_row seeds 11-13 and 15, `coharvest_sim
+  # --dump-tree`) and 7 reachable apples on seeds 12-13 were given up with 'no approach pose', at
+  # 1 cm 0.2-1.4 cm and 2 (octree rebuilds ~20 ms instead of ~5, ~6000 voxels).
+  voxel_m: 0.01
   max_range_m: 1.2               # farther readings are out of reach (and the next row)
   # The approached apple's stem and the branch it hangs on (~9 cm from its centre, nearer once
   # voxelized) are no obstacles to its approach: at 0.06 m most contact poses on orchard_row
