@@ -501,20 +501,37 @@ void ArmSkills::updateWoodObstacles() {
   timings_ += t.str();
 }
 
-void ArmSkills::setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target) {
-  neighbour_cores_.clear();
-  ++neighbour_revision_;
-  if (config_.grasp.neighbour_core_share <= 0.0) return;
+std::vector<planning::ObstacleSphere> neighbourCores(const std::vector<planning::ObstacleSphere>& earlier,
+                                                     const PerceivedFrame& frame, const LocatedApple* target, double share) {
+  std::vector<planning::ObstacleSphere> cores;
+  if (!(share > 0.0)) return cores;
+  const auto on_target = [&](const Eigen::Vector3d& p) {
+    return target != nullptr && (p - target->position_world).norm() < 0.5 * target->diameter_m;
+  };
   for (const LocatedApple& a : frame.apples) {
     if (&a == target || a.method != perception::LocalizationMethod::kDepth || !(a.diameter_m > 0.0)) continue;
     // A second box on the target itself is no neighbour.
-    if (target != nullptr && (a.position_world - target->position_world).norm() < 0.5 * target->diameter_m) continue;
+    if (on_target(a.position_world)) continue;
     planning::ObstacleSphere core;
     core.centre = a.position_world;
-    core.radius = 0.5 * a.diameter_m * config_.grasp.neighbour_core_share;
+    core.radius = 0.5 * a.diameter_m * share;
     core.name = "the core of the apple at " + fmt(a.position_world);
-    neighbour_cores_.push_back(core);
+    cores.push_back(core);
   }
+  for (const planning::ObstacleSphere& e : earlier) {
+    // Seen again (placed anew), or the target itself, seen from nearer.
+    const bool seen_again = std::any_of(frame.apples.begin(), frame.apples.end(), [&](const LocatedApple& a) {
+      return (a.position_world - e.centre).norm() < std::max(e.radius / share, 0.5 * a.diameter_m);
+    });
+    if (!seen_again && !on_target(e.centre)) cores.push_back(e);
+  }
+  return cores;
+}
+
+void ArmSkills::setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target, bool keep_earlier) {
+  neighbour_cores_ = neighbourCores(keep_earlier ? neighbour_cores_ : std::vector<planning::ObstacleSphere>{}, frame,
+                                    target, config_.grasp.neighbour_core_share);
+  ++neighbour_revision_;
 }
 
 void ArmSkills::clearNeighbourCores() {
@@ -1449,6 +1466,19 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
                                       Eigen::Vector3d(0, 0.35, 0), Eigen::Vector3d(0, -0.35, 0)}) {
     axes.push_back((straight + tilt).normalized());
   }
+  // Last, the diagonals of those tilts and a ring twice as far off (~35 degrees): the simulator
+  // counts an apple reachable when the cup's corridor alone is free, while the arm also needs its
+  // camera (8.5 cm off the tool axis), wrist and forearm clear of the mapped wood, and a branch
+  // beside the apple often leaves a gap only further round.
+  // Only a line free all along is taken on one of them: the fallbacks below plan to every axis
+  // whose ends are free, and each failed search there costs seconds.
+  std::vector<Eigen::Vector3d> wide_axes;
+  for (const Eigen::Vector3d& tilt : {Eigen::Vector3d(0, 0.25, 0.25), Eigen::Vector3d(0, -0.25, 0.25),
+                                      Eigen::Vector3d(0, 0.25, -0.25), Eigen::Vector3d(0, -0.25, -0.25),
+                                      Eigen::Vector3d(0, 0, 0.7), Eigen::Vector3d(0, 0, -0.7),
+                                      Eigen::Vector3d(0, 0.7, 0), Eigen::Vector3d(0, -0.7, 0)}) {
+    wide_axes.push_back((straight + tilt).normalized());
+  }
   Eigen::Vector3d axis = axes.front();
   Eigen::Matrix3d reference = tcp_now.linear();
   // A line is worth moving along only when the cup can keep to it from the pre-grasp pose to
@@ -1469,10 +1499,17 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     updateOtherArm();
     updateWoodObstacles();
     std::vector<Eigen::Vector3d> distinct;
-    for (const Eigen::Vector3d& a : axes) {
-      if (std::any_of(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); })) continue;
-      distinct.push_back(a);
-    }
+    const auto add_distinct = [](std::vector<Eigen::Vector3d>& to, const std::vector<Eigen::Vector3d>& from,
+                                 const std::vector<Eigen::Vector3d>& besides) {
+      for (const Eigen::Vector3d& a : from) {
+        const auto near = [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); };
+        if (std::any_of(to.begin(), to.end(), near) || std::any_of(besides.begin(), besides.end(), near)) continue;
+        to.push_back(a);
+      }
+    };
+    add_distinct(distinct, axes, {});
+    std::vector<Eigen::Vector3d> distinct_wide;
+    add_distinct(distinct_wide, wide_axes, distinct);
     const auto along = [&](const Eigen::Vector3d& a, double roll, double from_skin) {
       return turnedAboutToolAxis(lookAtPose(centre - a * (radius + from_skin), centre, reference), roll);
     };
@@ -1484,8 +1521,11 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
         return (b.centre - centre).norm() < kSameAppleM && b.axis.dot(a) > std::cos(10.0 * kPi / 180.0);
       });
     };
+    std::vector<Eigen::Vector3d> candidates = distinct;
+    candidates.insert(candidates.end(), distinct_wide.begin(), distinct_wide.end());
     std::stable_partition(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& a) { return !blocked_before(a); });
-    const auto blocked_axes = static_cast<std::size_t>(std::count_if(distinct.begin(), distinct.end(), blocked_before));
+    std::stable_partition(candidates.begin(), candidates.end(), [&](const Eigen::Vector3d& a) { return !blocked_before(a); });
+    const auto blocked_axes = static_cast<std::size_t>(std::count_if(candidates.begin(), candidates.end(), blocked_before));
     if (blocked_axes > 0) {
       timings_ += (timings_.empty() ? "" : "; ") + std::to_string(blocked_axes) + " axis/axes blocked before on this apple tried last";
     }
@@ -1497,24 +1537,24 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     // wood) where the sim's truth found the grasp pose free.
     const double standoffs[] = {config_.grasp.standoff_m, 0.5 * config_.grasp.standoff_m};
     for (const double standoff : standoffs) {
-      for (std::size_t k = 0; k < distinct.size(); ++k) {
+      for (std::size_t k = 0; k < candidates.size(); ++k) {
         for (const double roll : kToolRolls) {
           bool open = true;
           for (const double share : {1.0, 2.0 / 3.0, 1.0 / 3.0, 0.0}) {
             const double from_skin = config_.grasp.contact_offset_m + share * (standoff - config_.grasp.contact_offset_m);
-            if (!poseHasFreeSolution(along(distinct[k], roll, from_skin), false)) {
+            if (!poseHasFreeSolution(along(candidates[k], roll, from_skin), false)) {
               open = false;
               break;
             }
           }
           if (!open) continue;
           if (open_lines.empty() && (k > 0 || roll != 0.0 || standoff != standoffs[0])) {
-            line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(distinct.size()) + " (wrist turned " +
+            line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(candidates.size()) + " (wrist turned " +
                         std::to_string(std::lround(roll * 180.0 / kPi)) + " deg" +
                         (standoff != standoffs[0] ? ", pre-grasp " + std::to_string(std::lround(standoff * 100.0)) + " cm from the skin" : "") +
                         "): the first whose line to the skin is free";
           }
-          open_lines.push_back({distinct[k], roll, standoff});
+          open_lines.push_back({candidates[k], roll, standoff});
         }
       }
       if (!open_lines.empty() || !(config_.grasp.standoff_m > 0.0)) break;
@@ -1581,7 +1621,7 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
       o.target_absent = true;
       return o;
     }
-    setNeighbourCores(*live, again);
+    setNeighbourCores(*live, again, true);
     const double moved = (again->position_world - centre).norm();
     centre = again->position_world;
     by_pinhole = again->method == perception::LocalizationMethod::kPinhole;

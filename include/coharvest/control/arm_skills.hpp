@@ -112,6 +112,17 @@ struct ScanView {
 [[nodiscard]] std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
                                                            const core::RobotModel& model);
 
+/// The cores (`share` of their radius) of the apples beside an approach's target: those `frame`
+/// places by depth, less `target` (nullptr when hidden) and any second box on it, plus each of
+/// `earlier` that no apple of `frame` is within its radius of and that does not lie within the
+/// target's radius: from the pre-grasp pose, 25 cm from the fruit, the camera sees a few of the
+/// apples its first look saw round the target, and the ones it no longer sees still hang there
+/// (orchard_row seed 12: four neighbours knocked off by the gripper on contact moves planned
+/// with one core of the first look's seven).
+[[nodiscard]] std::vector<planning::ObstacleSphere> neighbourCores(const std::vector<planning::ObstacleSphere>& earlier,
+                                                                   const PerceivedFrame& frame, const LocatedApple* target,
+                                                                   double share);
+
 /// The command executors of one arm, written against ArmDriver and plain values. One command
 /// runs at a time (the control thread's); requestAbort() may be called from any thread and makes
 /// the running command stop the arm and end kAborted.
@@ -302,7 +313,8 @@ class ArmSkills {
   void carry(const std::optional<planning::CarriedSphere>& carried);
   /// The apples `frame` placed by depth, but the target (`target`, nullptr when hidden): each
   /// one's core (grasp.neighbour_core_share of its radius) an obstacle of the approach's moves.
-  void setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target);
+  /// `keep_earlier`: the cores set before stay where `frame` shows nothing (neighbourCores).
+  void setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target, bool keep_earlier = false);
   void clearNeighbourCores();
   /// Fuses the raw frame behind `frame` (the driver's newest, still at the same pose) into the
   /// wood map, its detections left out.

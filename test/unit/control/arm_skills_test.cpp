@@ -1602,5 +1602,90 @@ TEST(ArmSkillsTest, LookAtPosePointsTheCupAxisAtTheTarget) {
   EXPECT_NEAR(pose.linear().determinant(), 1.0, 1e-12);
 }
 
+
+TEST(ArmSkillsTest, TheCoresOfTheFirstLooksNeighboursStayWhereTheNearerLookNoLongerSeesThem) {
+  const auto apple = [](const Eigen::Vector3d& p, double diameter, perception::LocalizationMethod method) {
+    LocatedApple a;
+    a.position_world = p;
+    a.diameter_m = diameter;
+    a.method = method;
+    return a;
+  };
+  const Eigen::Vector3d out_of_view(0.10, 0.12, 1.30);
+  const Eigen::Vector3d seen_again(0.10, -0.10, 1.30);
+  PerceivedFrame first;
+  first.apples = {apple(kAppleA, 0.08, perception::LocalizationMethod::kDepth),
+                  apple(out_of_view, 0.08, perception::LocalizationMethod::kDepth),
+                  apple(seen_again, 0.08, perception::LocalizationMethod::kDepth)};
+  const std::vector<planning::ObstacleSphere> earlier = neighbourCores({}, first, &first.apples[0], 0.5);
+  ASSERT_EQ(earlier.size(), 2U);
+  EXPECT_NEAR(earlier[0].radius, 0.02, 1e-12);
+
+  // From the pre-grasp pose: the target, 1 cm off where the first look had it, and one neighbour
+  // placed 1.5 cm off; the other neighbour is out of the view.
+  PerceivedFrame near;
+  near.apples = {apple(kAppleA + Eigen::Vector3d(0.01, 0.0, 0.0), 0.08, perception::LocalizationMethod::kDepth),
+                 apple(seen_again + Eigen::Vector3d(0.0, 0.015, 0.0), 0.08, perception::LocalizationMethod::kDepth)};
+  const std::vector<planning::ObstacleSphere> kept = neighbourCores(earlier, near, &near.apples[0], 0.5);
+  ASSERT_EQ(kept.size(), 2U) << "one core per neighbour: the one seen again replaced, the one out of view kept";
+  const auto core_at = [&](const Eigen::Vector3d& p) {
+    return std::count_if(kept.begin(), kept.end(), [&](const planning::ObstacleSphere& c) { return (c.centre - p).norm() < 1e-9; });
+  };
+  EXPECT_EQ(core_at(out_of_view), 1);
+  EXPECT_EQ(core_at(seen_again + Eigen::Vector3d(0.0, 0.015, 0.0)), 1) << "the neighbour is where the newer look has it";
+  // Without the earlier cores only what this look sees.
+  EXPECT_EQ(neighbourCores({}, near, &near.apples[0], 0.5).size(), 1U);
+
+  // A core of the first look that the target now covers (its first place was off by a few
+  // centimetres, and what looked like a neighbour was the target) is dropped.
+  const std::vector<planning::ObstacleSphere> on_target{{kAppleA + Eigen::Vector3d(0.0, 0.0, 0.03), 0.02, "on the target"}};
+  PerceivedFrame alone;
+  alone.apples = {apple(kAppleA, 0.08, perception::LocalizationMethod::kDepth)};
+  EXPECT_TRUE(neighbourCores(on_target, alone, &alone.apples[0], 0.5).empty());
+  // No cores at all when the share is 0.
+  EXPECT_TRUE(neighbourCores(earlier, near, &near.apples[0], 0.0).empty());
+}
+
+
+TEST(ArmSkillsTest, AnAppleWhoseLinesNearTheShouldersAreAllBlockedIsApproachedFromFurtherRound) {
+  // The seven lines the approach tries first: the camera's line of sight, the cup's, the
+  // shoulder's and its four 0.35 tilts (arm_skills.cpp). A 1 cm twig on each, 21 cm out from the
+  // apple's centre, where the gripper (15 cm long, 4 cm round) stands at the pre-grasp pose at
+  // the whole standoff (12 cm from the skin) and at half of it.
+  ArmConfig probe_config = graspConfig();
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, probe_config.world_T_base);
+  const Eigen::Vector3d shoulder = probe_config.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
+  const Eigen::Vector3d straight = (kAppleA - shoulder).normalized();
+  std::vector<Eigen::Vector3d> near_lines{(kAppleA - poses.worldTCamera(probe_config.initial_q).translation()).normalized(),
+                                          (kAppleA - poses.worldTTcp(probe_config.initial_q).translation()).normalized(), straight};
+  for (const Eigen::Vector3d& tilt : {Eigen::Vector3d(0, 0, 0.35), Eigen::Vector3d(0, 0, -0.35), Eigen::Vector3d(0, 0.35, 0),
+                                      Eigen::Vector3d(0, -0.35, 0)}) {
+    near_lines.push_back((straight + tilt).normalized());
+  }
+  ArmConfig config = graspConfig();
+  for (std::size_t k = 0; k < near_lines.size(); ++k) {
+    ArmConfig::FixedBox twig;
+    twig.name = "twig " + std::to_string(k + 1);
+    twig.centre = kAppleA - 0.21 * near_lines[k];
+    twig.size = Eigen::Vector3d::Constant(0.01);
+    config.fixed_boxes.push_back(twig);
+  }
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
+  std::optional<Eigen::Vector3d> axis_at_seal;
+  rig.driver.on_wait = [&](double) {
+    if (!axis_at_seal && rig.driver.gripper()->holding) axis_at_seal = poses.worldTTcp(rig.driver.joints()->position).linear().col(2);
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{32, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  ASSERT_TRUE(axis_at_seal.has_value());
+  for (const Eigen::Vector3d& line : near_lines) {
+    EXPECT_LT(axis_at_seal->dot(line), std::cos(10.0 * kDeg)) << "sealed along a line with a twig on it | " << rig.skills.motionTimings();
+  }
+  EXPECT_GT(axis_at_seal->dot(straight), std::cos(40.0 * kDeg)) << "the wide lines are about 20-35 degrees off the shoulder's";
+}
+
 }  // namespace
 }  // namespace coharvest::control
