@@ -1498,18 +1498,17 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   {
     updateOtherArm();
     updateWoodObstacles();
-    std::vector<Eigen::Vector3d> distinct;
-    const auto add_distinct = [](std::vector<Eigen::Vector3d>& to, const std::vector<Eigen::Vector3d>& from,
-                                 const std::vector<Eigen::Vector3d>& besides) {
+    // The near axes, then the wide ones, each unless within 5 degrees of one listed before.
+    std::vector<Eigen::Vector3d> candidates;
+    const auto add_distinct = [&candidates](const std::vector<Eigen::Vector3d>& from) {
       for (const Eigen::Vector3d& a : from) {
-        const auto near = [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); };
-        if (std::any_of(to.begin(), to.end(), near) || std::any_of(besides.begin(), besides.end(), near)) continue;
-        to.push_back(a);
+        if (std::any_of(candidates.begin(), candidates.end(), [&](const Eigen::Vector3d& d) { return a.dot(d) > std::cos(5.0 * kPi / 180.0); })) continue;
+        candidates.push_back(a);
       }
     };
-    add_distinct(distinct, axes, {});
-    std::vector<Eigen::Vector3d> distinct_wide;
-    add_distinct(distinct_wide, wide_axes, distinct);
+    add_distinct(axes);
+    std::vector<Eigen::Vector3d> distinct = candidates;  // the fallbacks' axes: the near ones only
+    add_distinct(wide_axes);
     const auto along = [&](const Eigen::Vector3d& a, double roll, double from_skin) {
       return turnedAboutToolAxis(lookAtPose(centre - a * (radius + from_skin), centre, reference), roll);
     };
@@ -1521,8 +1520,6 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
         return (b.centre - centre).norm() < kSameAppleM && b.axis.dot(a) > std::cos(10.0 * kPi / 180.0);
       });
     };
-    std::vector<Eigen::Vector3d> candidates = distinct;
-    candidates.insert(candidates.end(), distinct_wide.begin(), distinct_wide.end());
     std::stable_partition(distinct.begin(), distinct.end(), [&](const Eigen::Vector3d& a) { return !blocked_before(a); });
     std::stable_partition(candidates.begin(), candidates.end(), [&](const Eigen::Vector3d& a) { return !blocked_before(a); });
     const auto blocked_axes = static_cast<std::size_t>(std::count_if(candidates.begin(), candidates.end(), blocked_before));
