@@ -28,6 +28,13 @@ constexpr double kUr5ShoulderHeightM = 0.089159;
 /// box size) may be: camera_faults, every apple's depth holed, placed apples 4-8 cm too deep from
 /// ~0.27 m at the pre-grasp pose (boxes clipped by leaves, and apples unlike the nominal one).
 constexpr double kPinholeRangeShare = 0.35;
+/// A pinhole re-look from the pre-grasp pose that places the apple deeper than the aim by more
+/// than this share of its range (or the floor) keeps the aim. The same apple's diameter error
+/// scales both looks' ranges alike, so what moves it deeper is mostly a box cut by leaves or the
+/// border; an aim too near only makes the feel for the skin longer (it starts up to 10 cm
+/// before the located surface), one too deep pushes the apple away or meets it off centre.
+constexpr double kPinholeDeeperShare = 0.1;
+constexpr double kPinholeDeeperFloorM = 0.02;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
 /// TCP position the arm published, up to message rounding).
 constexpr double kSamePlaceM = 0.01;
@@ -1619,6 +1626,24 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
       return o;
     }
     setNeighbourCores(*live, again, true);
+    if (again->method == perception::LocalizationMethod::kPinhole) {
+      // A box that leaves or the image border clip is smaller than the apple, so the pinhole
+      // model's range errs deep, and the box's middle is off to the side: from 25 cm the near
+      // look cuts more of the fruit than the first look did. hil camera_faults (every apple's
+      // depth holed) failed 1 run in 6 so: apple B placed 7-11 cm deeper and 5 cm aside from the
+      // pre-grasp pose, twice, the cup touched it 0.66-0.73 rad off its centre and knocked it
+      // off. A placement nearer than the aim is taken (the cup feels forward for the skin).
+      const Eigen::Vector3d camera = live->world_T_camera.translation();
+      const double range = (again->position_world - camera).norm();
+      const double deeper = (again->position_world - centre).dot((again->position_world - camera) / std::max(range, 1e-9));
+      if (deeper > std::max(kPinholeDeeperFloorM, kPinholeDeeperShare * range)) {
+        by_pinhole = true;
+        look_range = (centre - camera).norm();
+        relooked += ", the pre-grasp look's pinhole range " + std::to_string(std::lround(deeper * 100.0)) +
+                    " cm deeper: kept the aim";
+        break;
+      }
+    }
     const double moved = (again->position_world - centre).norm();
     centre = again->position_world;
     by_pinhole = again->method == perception::LocalizationMethod::kPinhole;

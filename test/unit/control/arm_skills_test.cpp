@@ -602,6 +602,54 @@ TEST(ArmSkillsTest, AnAppleThePinholeModelPlacesTooDeepIsFoundAndFeltForFromBefo
 
 }
 
+TEST(ArmSkillsTest, APinholeReLookThatPutsTheAppleDeeperThanTheAimKeepsTheAim) {
+  // hil camera_faults: no depth on the apple; the first look places it 5 % too deep, the look
+  // from the pre-grasp pose (its box cut by leaves) 35 % too deep and 4 cm below. The cup must
+  // meet the apple on its centre line: aimed where the cut box put it, it comes in 4 cm off.
+  ArmConfig config = graspConfig();
+  config.grasp.seal_search_m = 0.03;
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.perception.pinhole_range_scale = 1.05;
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const auto range = [&](const core::JointVector6& q) { return (poses.worldTCamera(q).translation() - kAppleA).norm(); };
+  ASSERT_GT(range(rig.config.initial_q), 0.35);
+  rig.perception.clipped_at = [&](const core::JointVector6& q) { return range(q) < 0.35; };
+  rig.perception.clipped_range_scale = 1.35;
+  rig.perception.clipped_offset = Eigen::Vector3d(0.0, 0.0, -0.04);
+  double worst_angle = 0.0;
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+    const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
+    if (std::abs(to_centre.norm() - 0.04) > 0.012) return false;
+    const double angle = std::acos(std::clamp(tcp.linear().col(2).dot(to_centre.normalized()), -1.0, 1.0));
+    worst_angle = std::max(worst_angle, angle);
+    return angle < 0.25;  // the sim's cup seals only near the apple's centre line
+  };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{16, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " (cup up to " << worst_angle << " rad off the centre)";
+  EXPECT_TRUE(outcome.holding_apple);
+  EXPECT_NE(outcome.reason.find("cm deeper: kept the aim"), std::string::npos) << outcome.reason;
+
+  // A re-look that places it nearer than the aim is taken: the first look 10 % too deep, the
+  // near one right.
+  Rig nearer(config);
+  nearer.perception.apples = {kAppleA};
+  nearer.perception.pinhole_range_scale = 1.1;
+  nearer.perception.clipped_at = [&](const core::JointVector6& q) { return range(q) < 0.35; };
+  nearer.perception.clipped_range_scale = 1.0;
+  bool pushed = false;
+  nearer.driver.seals = [&](const core::JointVector6& q) {
+    const double d = (poses.worldTTcp(q).translation() - kAppleA).norm();
+    pushed = pushed || d < 0.04 - 0.012;
+    return std::abs(d - 0.04) <= 0.012;
+  };
+  const SkillOutcome taken = nearer.skills.run(ArmTask{17, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(taken.succeeded()) << taken.reason;
+  EXPECT_FALSE(pushed);
+  EXPECT_EQ(taken.reason.find("kept the aim"), std::string::npos) << taken.reason;
+}
+
 TEST(ArmSkillsTest, ApproachFailsWhenTheCupDoesNotSeal) {
   Rig rig;
   rig.perception.apples = {kAppleA};

@@ -165,6 +165,14 @@ class FakeFramePerception : public FramePerception {
         a.method = perception::LocalizationMethod::kPinhole;
         a.pinhole_reason = perception::PinholeReason::kNoDepth;
       }
+      if (clipped_at && clipped_at(frame.joints)) {
+        // The box cut by leaves or the image border in this frame: smaller than the apple, its
+        // middle off to one side, so the pinhole model places it too deep and aside.
+        const Eigen::Vector3d camera = out.world_T_camera.translation();
+        a.position_world = camera + clipped_range_scale * (p - camera) + clipped_offset;
+        a.method = perception::LocalizationMethod::kPinhole;
+        a.pinhole_reason = perception::PinholeReason::kNoDepth;
+      }
       // The box the apple fills in the image (the driver's frames have these intrinsics).
       const Eigen::Vector3d in_camera = out.world_T_camera.inverse(Eigen::Isometry) * p;
       if (in_camera.z() > 0.0) {
@@ -196,6 +204,11 @@ class FakeFramePerception : public FramePerception {
   /// model for depth that fits no apple, occluded_range_scale times its range.
   std::function<bool(const Eigen::Vector3d&)> occluded;
   double occluded_range_scale = 1.3;  ///< how far off a partly hidden apple's pinhole range is
+  /// When set and true for a frame's joints, every apple's box in that frame is cut: placed by
+  /// the pinhole model clipped_range_scale times its range and clipped_offset aside.
+  std::function<bool(const core::JointVector6&)> clipped_at;
+  double clipped_range_scale = 1.35;
+  Eigen::Vector3d clipped_offset = Eigen::Vector3d::Zero();
   int calls = 0;
 
  private:
