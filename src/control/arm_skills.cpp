@@ -526,9 +526,11 @@ std::vector<planning::ObstacleSphere> neighbourCores(const std::vector<planning:
     cores.push_back(core);
   }
   for (const planning::ObstacleSphere& e : earlier) {
-    // Seen again (placed anew), or the target itself, seen from nearer.
+    // Seen again and placed anew by depth, or the target itself, seen from nearer. A box the
+    // pinhole model placed (leaves across the neighbour) gives no core, so it replaces none.
     const bool seen_again = std::any_of(frame.apples.begin(), frame.apples.end(), [&](const LocatedApple& a) {
-      return (a.position_world - e.centre).norm() < std::max(e.radius / share, 0.5 * a.diameter_m);
+      return a.method == perception::LocalizationMethod::kDepth &&
+             (a.position_world - e.centre).norm() < std::max(e.radius / share, 0.5 * a.diameter_m);
     });
     if (!seen_again && !on_target(e.centre)) cores.push_back(e);
   }

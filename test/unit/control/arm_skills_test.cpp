@@ -1692,6 +1692,17 @@ TEST(ArmSkillsTest, TheCoresOfTheFirstLooksNeighboursStayWhereTheNearerLookNoLon
   EXPECT_TRUE(neighbourCores(on_target, alone, &alone.apples[0], 0.5).empty());
   // No cores at all when the share is 0.
   EXPECT_TRUE(neighbourCores(earlier, near, &near.apples[0], 0.0).empty());
+
+  // A neighbour the near look sees only partly (leaves: placed by the pinhole model, no core of
+  // its own) keeps the first look's core.
+  PerceivedFrame partly;
+  partly.apples = {near.apples[0], apple(seen_again + Eigen::Vector3d(0.0, 0.015, 0.0), 0.08,
+                                         perception::LocalizationMethod::kPinhole)};
+  const std::vector<planning::ObstacleSphere> still = neighbourCores(earlier, partly, &partly.apples[0], 0.5);
+  ASSERT_EQ(still.size(), 2U);
+  EXPECT_EQ(std::count_if(still.begin(), still.end(),
+                          [&](const planning::ObstacleSphere& c) { return (c.centre - seen_again).norm() < 1e-9; }),
+            1);
 }
 
 
