@@ -1629,12 +1629,13 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     }
     setNeighbourCores(*live, again, true);
     if (again->method == perception::LocalizationMethod::kPinhole) {
-      // A box that leaves or the image border clip is smaller than the apple, so the pinhole
-      // model's range errs deep, and the box's middle is off to the side: from 25 cm the near
-      // look cuts more of the fruit than the first look did. hil camera_faults (every apple's
-      // depth holed) failed 1 run in 6 so: apple B placed 7-11 cm deeper and 5 cm aside from the
-      // pre-grasp pose, twice, the cup touched it 0.66-0.73 rad off its centre and knocked it
-      // off. A placement nearer than the aim is taken (the cup feels forward for the skin).
+      // From the pre-grasp pose the camera, 8.5 cm off the tool axis, sees the gripper's own
+      // tube across the apple's far side (sim/tools/pregrasp_view.py: paper_two_apples' A in two
+      // boxes, placed 8-11 cm too deep by the pinhole model, 1.2 cm off from 16 cm), and leaves
+      // cut boxes too: a box smaller than the apple puts the pinhole range deep, its middle
+      // aside. hil camera_faults (every apple's depth holed) failed 1 run in 6 so: apple B
+      // placed 7-11 cm deeper and 5 cm aside, twice, the cup met it 0.66-0.73 rad off its centre
+      // and knocked it off. A placement nearer than the aim is taken (the cup feels forward).
       const Eigen::Vector3d camera = live->world_T_camera.translation();
       const double range = (again->position_world - camera).norm();
       const double deeper = (again->position_world - centre).dot((again->position_world - camera) / std::max(range, 1e-9));

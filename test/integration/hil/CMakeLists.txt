@@ -34,7 +34,12 @@ set(_hil_scenarios
 # picks) is registered since session 9: it had passed 3 of 4 runs in session 5, 1 of 2 in session 6
 # (the failures: apple A's seal gave way at ~280 N while pulling back, the held apple caught on a
 # branch that ODE made as hard as the trunk), 2 of 3 at c7e6a69; with bending branches (f6a89a9) 7
-# of 7 two-core runs at fe610a7 passed (~60 s sim and wall each), and 1 pinned to one core (taskset -c 0). run_scenario.py also has
+# of 7 two-core runs at fe610a7 passed (~60 s sim and wall each), and 1 pinned to one core (taskset -c 0).
+# It failed in fresh-clone CI at 884803c (1 of 2 picked) and in 1 of 6 local runs there: apple B's
+# look from the pre-grasp pose, its box cut by the gripper's own tube (the camera is 8.5 cm off the
+# tool axis; sim/tools/pregrasp_view.py), put it 7-11 cm deeper and 5 cm aside, the cup met it 0.66-0.73 rad off its centre
+# twice and knocked it off. Since 478ebc8 a pinhole re-look deeper than the aim keeps the aim
+# (ArmSkills::sealOnTheApple): it fires on every approach of this scenario. run_scenario.py also has
 # orchard_row_seed11/12, not registered: the orchard picks about half of its ~20 reachable apples,
 # not 90 % (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
