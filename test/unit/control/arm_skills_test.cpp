@@ -604,7 +604,7 @@ TEST(ArmSkillsTest, AnAppleThePinholeModelPlacesTooDeepIsFoundAndFeltForFromBefo
 
 TEST(ArmSkillsTest, APinholeReLookThatPutsTheAppleDeeperThanTheAimKeepsTheAim) {
   // hil camera_faults: no depth on the apple; the first look places it 5 % too deep, the look
-  // from the pre-grasp pose (its box cut by leaves) 35 % too deep and 4 cm below. The cup must
+  // from the pre-grasp pose (its box cut by the gripper's tube) 35 % too deep and 4 cm below. The cup must
   // meet the apple on its centre line: aimed where the cut box put it, it comes in 4 cm off.
   ArmConfig config = graspConfig();
   config.grasp.seal_search_m = 0.03;
