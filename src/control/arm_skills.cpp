@@ -30,8 +30,8 @@ constexpr double kUr5ShoulderHeightM = 0.089159;
 constexpr double kPinholeRangeShare = 0.35;
 /// A pinhole re-look from the pre-grasp pose that places the apple deeper than the aim by more
 /// than this share of its range (or the floor) keeps the aim. The same apple's diameter error
-/// scales both looks' ranges alike, so what moves it deeper is mostly a box cut by leaves or the
-/// border; an aim too near only makes the feel for the skin longer (it starts up to 10 cm
+/// scales both looks' ranges alike, so what moves it deeper is mostly a box cut by the gripper's
+/// own tube (in view from there) or leaves; an aim too near only makes the feel for the skin longer (it starts up to 10 cm
 /// before the located surface), one too deep pushes the apple away or meets it off centre.
 constexpr double kPinholeDeeperShare = 0.1;
 constexpr double kPinholeDeeperFloorM = 0.02;
