@@ -31,8 +31,9 @@ constexpr double kPinholeRangeShare = 0.35;
 /// A pinhole re-look from the pre-grasp pose that places the apple deeper than the aim by more
 /// than this share of its range (or the floor) keeps the aim. The same apple's diameter error
 /// scales both looks' ranges alike, so what moves it deeper is mostly a box cut by the gripper's
-/// own tube (in view from there) or leaves; an aim too near only makes the feel for the skin longer (it starts up to 10 cm
-/// before the located surface), one too deep pushes the apple away or meets it off centre.
+/// own tube (in view from there) or leaves; an aim too near only makes the feel for the skin
+/// longer (it starts up to 10 cm before the located surface), one too deep pushes the apple
+/// away or meets it off centre.
 constexpr double kPinholeDeeperShare = 0.1;
 constexpr double kPinholeDeeperFloorM = 0.02;
 /// Two TCP positions this close are one place (a green node the coordinator sends back is the
@@ -1102,6 +1103,27 @@ std::vector<ArmSkills::VisitedNode> ArmSkills::visitsAt(const Eigen::Vector3d& t
   return out;
 }
 
+namespace {
+/// Where an apple a frame placed lies from `target`, split along the camera's ray through the
+/// apple (positive: deeper than the target) and across it; the pinhole model's bearing is good,
+/// its range is not, so the two are judged apart.
+struct RayOffset {
+  double range = 0.0;  ///< camera to the apple
+  double along = 0.0;
+  double across = 0.0;
+};
+RayOffset offsetAlongCameraRay(const PerceivedFrame& frame, const LocatedApple& apple, const Eigen::Vector3d& target) {
+  const Eigen::Vector3d camera = frame.world_T_camera.translation();
+  RayOffset o;
+  o.range = (apple.position_world - camera).norm();
+  const Eigen::Vector3d ray = (apple.position_world - camera) / std::max(o.range, 1e-9);
+  const Eigen::Vector3d offset = apple.position_world - target;
+  o.along = offset.dot(ray);
+  o.across = (offset - o.along * ray).norm();
+  return o;
+}
+}  // namespace
+
 const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eigen::Vector3d& target) const {
   const LocatedApple* best = nullptr;
   const double gate = config_.grasp.target_gate_m;
@@ -1109,15 +1131,9 @@ const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eige
   for (const LocatedApple& apple : frame.apples) {
     double d = (apple.position_world - target).norm();
     if (apple.method == perception::LocalizationMethod::kPinhole) {
-      // The pinhole model's bearing is good, its range is not: gate the two apart, the range
-      // by its own uncertainty.
-      const Eigen::Vector3d camera = frame.world_T_camera.translation();
-      const double range = (apple.position_world - camera).norm();
-      const Eigen::Vector3d ray = (apple.position_world - camera) / std::max(range, 1e-9);
-      const Eigen::Vector3d offset = apple.position_world - target;
-      const double along = offset.dot(ray);
-      const double across = (offset - along * ray).norm();
-      d = std::hypot(across, along * gate / std::max(gate, kPinholeRangeShare * range));
+      // The range gated by its own uncertainty.
+      const RayOffset o = offsetAlongCameraRay(frame, apple, target);
+      d = std::hypot(o.across, o.along * gate / std::max(gate, kPinholeRangeShare * o.range));
     }
     if (d <= best_distance) {
       best = &apple;
@@ -1636,13 +1652,11 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
       // aside. hil camera_faults (every apple's depth holed) failed 1 run in 6 so: apple B
       // placed 7-11 cm deeper and 5 cm aside, twice, the cup met it 0.66-0.73 rad off its centre
       // and knocked it off. A placement nearer than the aim is taken (the cup feels forward).
-      const Eigen::Vector3d camera = live->world_T_camera.translation();
-      const double range = (again->position_world - camera).norm();
-      const double deeper = (again->position_world - centre).dot((again->position_world - camera) / std::max(range, 1e-9));
-      if (deeper > std::max(kPinholeDeeperFloorM, kPinholeDeeperShare * range)) {
+      const RayOffset o = offsetAlongCameraRay(*live, *again, centre);
+      if (o.along > std::max(kPinholeDeeperFloorM, kPinholeDeeperShare * o.range)) {
         by_pinhole = true;
-        look_range = (centre - camera).norm();
-        relooked += ", the pre-grasp look's pinhole range " + std::to_string(std::lround(deeper * 100.0)) +
+        look_range = (centre - live->world_T_camera.translation()).norm();
+        relooked += ", the pre-grasp look's pinhole range " + std::to_string(std::lround(o.along * 100.0)) +
                     " cm deeper: kept the aim";
         break;
       }

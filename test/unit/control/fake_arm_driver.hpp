@@ -166,7 +166,7 @@ class FakeFramePerception : public FramePerception {
         a.pinhole_reason = perception::PinholeReason::kNoDepth;
       }
       if (clipped_at && clipped_at(frame.joints)) {
-        // The box cut by leaves or the image border in this frame: smaller than the apple, its
+        // The box cut in this frame (the gripper's tube, leaves): smaller than the apple, its
         // middle off to one side, so the pinhole model places it too deep and aside.
         const Eigen::Vector3d camera = out.world_T_camera.translation();
         a.position_world = camera + clipped_range_scale * (p - camera) + clipped_offset;
