@@ -71,6 +71,9 @@ class Fields {
     position_ = text_.size();
     return remainder;
   }
+  [[nodiscard]] bool atEnd() const {
+    return text_.substr(position_).find_first_not_of(' ') == std::string_view::npos;
+  }
   void end() {
     if (text_.substr(position_).find_first_not_of(' ') != std::string_view::npos) {
       throw std::invalid_argument("unexpected text after field " + std::to_string(index_));
@@ -162,6 +165,17 @@ void HarvestJournal::apply(const JournalRecord& record) {
     observation.location_world = fields.vector();
     observation.diameter_m = fields.number();
     observation.time_s = fields.number();
+    // An optional tail (records written before it are depth placements): the camera a pinhole
+    // placement was made from.
+    if (!fields.atEnd()) {
+      const std::string_view method = fields.word();
+      if (method != "pinhole") {
+        throw std::invalid_argument("'" + std::string(method) +
+                                    "' after the time: expected nothing or 'pinhole <camera x y z>'");
+      }
+      observation.by_pinhole = true;
+      observation.camera_world = fields.vector();
+    }
     fields.end();
     (void)graph_.integrateObservation(observation);
     progress_.last_time_s = observation.time_s;
@@ -245,6 +259,12 @@ planning::ObservationResult HarvestJournal::observe(const planning::AppleObserva
     appendNumber(payload, observation.location_world.z());
     appendNumber(payload, observation.diameter_m);
     appendNumber(payload, observation.time_s);
+    if (observation.by_pinhole) {
+      payload += " pinhole";
+      appendNumber(payload, observation.camera_world.x());
+      appendNumber(payload, observation.camera_world.y());
+      appendNumber(payload, observation.camera_world.z());
+    }
     record(payload);
     progress_.last_time_s = observation.time_s;
   }

@@ -405,6 +405,10 @@ void AppleGraphConfig::validate() const {
   requireNonNegative(waypoint_merge_distance_m, "waypoint_merge_distance_m");
   requireNonNegative(verified_empty_suppression_m, "verified_empty_suppression_m");
   requireNonNegative(max_approach_distance_m, "max_approach_distance_m");
+  if (!std::isfinite(pinhole_range_share) || pinhole_range_share < 0.0 || pinhole_range_share > 1.0) {
+    throw std::invalid_argument("AppleGraphConfig.pinhole_range_share is " + number(pinhole_range_share) +
+                                "; it must lie in [0, 1] (a share of the range)");
+  }
 }
 
 AppleGraph::AppleGraph(WorkspacePredicate workspace, AppleGraphConfig config)
@@ -532,23 +536,83 @@ NodeId AppleGraph::findNearest(const Eigen::Vector3d& location, double radius,
   return best;
 }
 
+namespace {
+/// `offset` with its part along the ray from `camera` through `placed` scaled by
+/// gate / max(gate, share * range): a pinhole placement is as far from a point as its range
+/// uncertainty makes it, its bearing being good.
+double rayScaledDistance(const Eigen::Vector3d& offset, const Eigen::Vector3d& camera, const Eigen::Vector3d& placed,
+                         double gate_m, double share) {
+  const double range = (placed - camera).norm();
+  const Eigen::Vector3d ray = (placed - camera) / std::max(range, 1e-9);
+  const double along = offset.dot(ray);
+  const double across = (offset - along * ray).norm();
+  return std::hypot(across, along * gate_m / std::max(gate_m, share * range));
+}
+}  // namespace
+
+double AppleGraph::associationDistance(const GraphNode& node, const AppleObservation& observation,
+                                       double gate_m) const {
+  const Eigen::Vector3d offset = observation.location_world - node.location;
+  double distance = offset.norm();
+  if (observation.by_pinhole) {
+    distance = std::min(distance, rayScaledDistance(offset, observation.camera_world, observation.location_world,
+                                                    gate_m, config_.pinhole_range_share));
+  }
+  if (node.placed_by_pinhole) {
+    distance = std::min(distance, rayScaledDistance(offset, node.pinhole_camera, node.location, gate_m,
+                                                    config_.pinhole_range_share));
+  }
+  return distance;
+}
+
 NodeId AppleGraph::findAppleMatch(const AppleObservation& observation) const {
-  return findNearest(observation.location_world, config_.association_distance_m, [&](const GraphNode& candidate) {
-    if (candidate.type != NodeType::kApple) return false;
-    if (std::abs(candidate.estimated_diameter_m - observation.diameter_m) <= config_.association_diameter_tolerance_m) {
-      return true;
+  NodeId best = kNoNode;
+  double best_distance = config_.association_distance_m;
+  for (const GraphNode& candidate : nodes_) {
+    if (candidate.type != NodeType::kApple) continue;
+    const double distance = associationDistance(candidate, observation, config_.association_distance_m);
+    if (distance > best_distance) continue;
+    // A pinhole placement's diameter was assumed, not measured: it says nothing about which fruit.
+    const bool sizes_measured = !observation.by_pinhole && !candidate.placed_by_pinhole;
+    if (sizes_measured &&
+        std::abs(candidate.estimated_diameter_m - observation.diameter_m) > config_.association_diameter_tolerance_m) {
+      // A centre inside the other's sphere is one fruit, whatever the sizes say: an apple seen
+      // partly (leaves, the image's edge) measures small. On orchard_row seed 11 a first look
+      // that measured one 4.5 cm across and a full view of it at 7 cm made two nodes 1.5 cm
+      // apart; after the pick the other was travelled to and found empty 120 s later.
+      const double larger_radius = 0.5 * std::max(candidate.estimated_diameter_m, observation.diameter_m);
+      if ((candidate.location - observation.location_world).norm() >= larger_radius) continue;
     }
-    // A centre inside the other's sphere is one fruit, whatever the sizes say: an apple seen
-    // partly (leaves, the image's edge) measures small. On orchard_row seed 11 a first look
-    // that measured one 4.5 cm across and a full view of it at 7 cm made two nodes 1.5 cm
-    // apart; after the pick the other was travelled to and found empty 120 s later.
-    const double larger_radius = 0.5 * std::max(candidate.estimated_diameter_m, observation.diameter_m);
-    return (candidate.location - observation.location_world).norm() < larger_radius;
-  });
+    best = candidate.id;
+    best_distance = distance;
+  }
+  return best;
 }
 
 void AppleGraph::fuse(GraphNode& node, const AppleObservation& observation) {
-  // Running mean: every detection is equally trusted; the estimate settles as views accumulate.
+  if (observation.by_pinhole) {
+    if (!node.placed_by_pinhole) {
+      return;  // a depth placement stands; the pinhole look only confirms the apple is there
+    }
+    // Both pinhole: the range error grows with the range (the same diameter guess over a
+    // smaller box), so the nearer look places the node instead of being averaged with a worse one.
+    node.observations += 1;
+    if ((observation.location_world - observation.camera_world).norm() <
+        (node.location - node.pinhole_camera).norm()) {
+      node.location = observation.location_world;
+      node.pinhole_camera = observation.camera_world;
+    }
+    return;
+  }
+  if (node.placed_by_pinhole) {
+    // The first depth placement replaces the pinhole ones, which were centimetres off in range.
+    node.placed_by_pinhole = false;
+    node.location = observation.location_world;
+    node.estimated_diameter_m = observation.diameter_m;
+    node.observations = 1;
+    return;
+  }
+  // Running mean: every depth detection is equally trusted; the estimate settles as views accumulate.
   const double n = static_cast<double>(node.observations);
   node.location = (node.location * n + observation.location_world) / (n + 1.0);
   node.estimated_diameter_m = (node.estimated_diameter_m * n + observation.diameter_m) / (n + 1.0);
@@ -585,6 +649,14 @@ ObservationResult AppleGraph::integrateObservation(const AppleObservation& obser
     throw std::invalid_argument("AppleObservation.diameter_m is " + number(observation.diameter_m) +
                                 "; it must lie in (0, 0.3] m");
   }
+  if (observation.by_pinhole) {
+    requireFinite(observation.camera_world, "AppleObservation.camera_world (of a pinhole placement)");
+    if ((observation.location_world - observation.camera_world).norm() < 1e-3) {
+      throw std::invalid_argument(
+          "AppleObservation.camera_world lies on the apple it placed by the pinhole model; it must be the "
+          "camera's position at capture (AppleObservations.camera_pose)");
+    }
+  }
   const bool by_grasp_arm = observation.arm == ObservingArm::kGraspArm;
   if (by_grasp_arm && grasp_arm_node_ == kNoNode) {
     throw std::logic_error(
@@ -597,8 +669,16 @@ ObservationResult AppleGraph::integrateObservation(const AppleObservation& obser
 
   const NodeId match = findAppleMatch(observation);
   if (match == kNoNode) {
-    const NodeId empty = findNearest(observation.location_world, config_.verified_empty_suppression_m,
-                                     [](const GraphNode& candidate) { return candidate.verified_empty; });
+    NodeId empty = kNoNode;
+    double empty_distance = config_.verified_empty_suppression_m;
+    for (const GraphNode& candidate : nodes_) {
+      if (!candidate.verified_empty) continue;
+      const double distance = associationDistance(candidate, observation, config_.verified_empty_suppression_m);
+      if (distance <= empty_distance) {
+        empty = candidate.id;
+        empty_distance = distance;
+      }
+    }
     if (empty != kNoNode) {
       return {ObservationOutcome::kSuppressed, empty};
     }
@@ -608,6 +688,8 @@ ObservationResult AppleGraph::integrateObservation(const AppleObservation& obser
     apple.estimated_diameter_m = observation.diameter_m;
     apple.observations = 1;
     apple.created_at_s = observation.time_s;
+    apple.placed_by_pinhole = observation.by_pinhole;
+    if (observation.by_pinhole) apple.pinhole_camera = observation.camera_world;
     if (by_grasp_arm) {
       apple.colour = NodeColour::kRed;
       apple.created_by = NodeCreator::kGraspArm;
@@ -907,6 +989,15 @@ AppleGraph AppleGraph::fromParts(WorkspacePredicate workspace, AppleGraphConfig 
     }
     if (node.verified_empty && node.colour != NodeColour::kGreen) {
       throw std::invalid_argument(name + " is verified empty but not green");
+    }
+    if (node.placed_by_pinhole) {
+      requireFinite(node.pinhole_camera, name + " pinhole_camera");
+      if (node.type != NodeType::kApple && !node.verified_empty) {
+        throw std::invalid_argument(name + " is placed by the pinhole model but is a plain waypoint; only apples are placed");
+      }
+      if ((node.location - node.pinhole_camera).norm() < 1e-3) {
+        throw std::invalid_argument(name + " is placed by the pinhole model from a camera on the node itself");
+      }
     }
     if (node.proposed_approach != kNoNode &&
         (node.colour != NodeColour::kBlue || node.proposed_approach >= nodes.size() ||

@@ -168,6 +168,13 @@ std::string serializeAppleGraph(const AppleGraph& graph) {
     out += std::to_string(node.observations);
     out += node.verified_empty ? " 1 " : " 0 ";
     appendId(out, node.proposed_approach);
+    if (node.placed_by_pinhole) {
+      out += " pinhole";
+      for (int axis = 0; axis < 3; ++axis) {
+        out += ' ';
+        appendNumber(out, node.pinhole_camera[axis]);
+      }
+    }
     out += '\n';
   }
   out += "edges " + std::to_string(graph.edgeCount()) + "\n";
@@ -208,14 +215,15 @@ AppleGraph parseAppleGraph(std::string_view text, std::string_view source, Works
   const std::uint64_t node_count = reader.whole(node_header[1], "nodes");
   std::vector<GraphNode> nodes;
   constexpr std::string_view kNodeLayout =
-      "n id type colour x y z diameter_m created_by created_at_s observations verified_empty proposed_approach";
+      "n id type colour x y z diameter_m created_by created_at_s observations verified_empty proposed_approach "
+      "(+ 'pinhole cx cy cz' for a node placed by the pinhole model: 17)";
   for (std::uint64_t i = 0; i < node_count; ++i) {
     auto tokens = reader.next("node line " + std::to_string(i) + " of " + std::to_string(node_count));
     if (tokens[0] != "n") {
       reader.fail("expected node line " + std::to_string(i) + " of " + std::to_string(node_count) +
                   " ('n ...'), found '" + std::string(tokens[0]) + "'");
     }
-    reader.expectCount(tokens, 13, kNodeLayout);
+    if (tokens.size() != 17) reader.expectCount(tokens, 13, kNodeLayout);
     GraphNode node;
     node.id = reader.id(tokens[1], "id", false);
     node.type = parseWord(reader, tokens[2], "type", kTypes);
@@ -231,6 +239,15 @@ AppleGraph parseAppleGraph(std::string_view text, std::string_view source, Works
     }
     node.verified_empty = tokens[11] == "1";
     node.proposed_approach = reader.id(tokens[12], "proposed_approach", true);
+    if (tokens.size() == 17) {
+      if (tokens[13] != "pinhole") {
+        reader.fail("field 14 is '" + std::string(tokens[13]) + "'; after proposed_approach a node line has " +
+                    "nothing or 'pinhole <camera x> <camera y> <camera z>'");
+      }
+      node.placed_by_pinhole = true;
+      node.pinhole_camera = {reader.number(tokens[14], "pinhole camera x"), reader.number(tokens[15], "pinhole camera y"),
+                             reader.number(tokens[16], "pinhole camera z")};
+    }
     nodes.push_back(node);
   }
 

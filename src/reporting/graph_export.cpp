@@ -58,6 +58,9 @@ nlohmann::ordered_json graphToJson(const AppleGraph& graph) {
     entry["observations"] = node.observations;
     entry["verified_empty"] = node.verified_empty;
     entry["proposed_approach"] = idOrNull(node.proposed_approach);
+    entry["placed_by"] = node.type == planning::NodeType::kWaypoint && !node.verified_empty ? "none"
+                         : node.placed_by_pinhole                                            ? "pinhole"
+                                                                                             : "depth";
     nodes.push_back(entry);
   }
   out["nodes"] = nodes;

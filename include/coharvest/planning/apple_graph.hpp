@@ -52,8 +52,15 @@ struct GraphNode {
   double estimated_diameter_m = 0.0;
   NodeCreator created_by = NodeCreator::kGraspArm;
   double created_at_s = 0.0;  ///< time passed in by the caller (the coordinator's clock)
-  /// How many observations were fused into location and diameter (0 for waypoints).
+  /// How many observations were fused into location and diameter (0 for waypoints); for a
+  /// pinhole-placed node, how many pinhole looks were associated with it (the nearest placed it).
   std::uint32_t observations = 0;
+  /// Every observation fused into `location` was a pinhole placement (box size and an assumed
+  /// diameter; depth unreliable): its bearing from `pinhole_camera` is good, its range is not,
+  /// so association reaches further along that ray. The first depth placement replaces it.
+  bool placed_by_pinhole = false;
+  /// For a pinhole-placed node: the camera position (world) of the look that placed it.
+  Eigen::Vector3d pinhole_camera = Eigen::Vector3d::Zero();
   /// An apple node the Grasp arm found empty (picked, or a false detection); now a waypoint.
   bool verified_empty = false;
   /// For a blue node connected by a proposed path: the path's last waypoint, from which the
@@ -116,6 +123,13 @@ struct AppleGraphConfig {
   /// ... and their diameters differ by at most this much (m), unless either centre lies inside
   /// the other's sphere (one fruit, seen partly once).
   double association_diameter_tolerance_m = 0.025;
+  /// How far off, as a share of its range from the camera, a pinhole placement's range may be:
+  /// association reaches this far along a pinhole placement's ray (scaled down to the
+  /// association distance), and only the association distance across it. The pinhole range is
+  /// the assumed diameter over the box size: camera_faults (every apple's depth holed) placed
+  /// apples 4-8 cm too deep from ~0.27 m, and at a 5 cm sphere the Search arm's pinhole node
+  /// for B (5.3 cm from the Grasp arm's view of it) became a second node for one apple.
+  double pinhole_range_share = 0.35;
   /// A Grasp-arm pose this close to an existing green node reuses that node (m): the arm came
   /// back to a known waypoint (e.g. travelling a Dijkstra path), it did not make a new one.
   double waypoint_merge_distance_m = 0.01;
@@ -135,6 +149,11 @@ struct AppleObservation {
   Eigen::Vector3d location_world = Eigen::Vector3d::Zero();
   double diameter_m = 0.0;
   double time_s = 0.0;
+  /// Placed by the pinhole model (depth unreliable): `diameter_m` was assumed, not measured,
+  /// and the range along the ray from `camera_world` is uncertain.
+  bool by_pinhole = false;
+  /// The camera's position (world) at capture; needed (finite, off the apple) when by_pinhole.
+  Eigen::Vector3d camera_world = Eigen::Vector3d::Zero();
 };
 
 enum class ObservationOutcome : std::uint8_t {
@@ -266,6 +285,10 @@ class AppleGraph {
   void addEdge(EdgeType type, NodeId from, NodeId to);
   void requireNode(NodeId id, std::string_view what) const;
   [[nodiscard]] NodeId findAppleMatch(const AppleObservation& observation) const;
+  /// The distance association gates (config_.association_distance_m): Euclidean between depth
+  /// placements; along a pinhole placement's ray, scaled down by its range uncertainty.
+  [[nodiscard]] double associationDistance(const GraphNode& node, const AppleObservation& observation,
+                                           double gate_m) const;
   [[nodiscard]] NodeId findNearest(const Eigen::Vector3d& location, double radius,
                                    const std::function<bool(const GraphNode&)>& accept) const;
   void fuse(GraphNode& node, const AppleObservation& observation);

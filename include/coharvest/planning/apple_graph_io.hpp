@@ -18,6 +18,7 @@ namespace coharvest::planning {
 ///   nodes <N>
 ///   n <id> <apple|waypoint> <red|blue|green> <x> <y> <z> <diameter_m> <grasp|search|planner>
 ///     <created_at_s> <observations> <verified_empty 0|1> <proposed_approach id | ->
+///     [pinhole <camera x> <camera y> <camera z>]   (only a node placed by the pinhole model)
 ///   edges <M>
 ///   e <c|v> <from> <to>          (c: connectivity, v: visibility; weights are recomputed)
 ///   end

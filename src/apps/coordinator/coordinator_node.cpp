@@ -169,6 +169,8 @@ std::vector<planning::AppleObservation> toObservations(const m::AppleObservation
     o.location_world = fromPoint(apple.position());
     o.diameter_m = apple.diameter();
     o.time_s = time_s;
+    o.by_pinhole = apple.method() == m::LOCALIZATION_METHOD_PINHOLE;
+    o.camera_world = fromPoint(message.camera_pose().position());
     out.push_back(o);
   }
   return out;

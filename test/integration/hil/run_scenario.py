@@ -154,7 +154,7 @@ def check_nothing_repicked(run_dir):
     return picked
 
 
-def check_harvested(report, expect_restarts=None, via_search_path=True):
+def check_harvested(report, expect_restarts=None):
     summary = {k: report.get(k) for k in ("exit_reason", "apples_total", "apples_reachable", "apples_picked",
                                           "apples_dropped", "false_picks", "picks_via_search_path", "collisions",
                                           "restarts", "crashes", "detection_precision",
@@ -165,10 +165,9 @@ def check_harvested(report, expect_restarts=None, via_search_path=True):
     check(report.get("apples_picked") == 2, f"apples in the bin: {report.get('apples_picked')} of 2")
     check(report.get("apples_dropped") == 0, f"{report.get('apples_dropped')} apple(s) dropped")
     check(report.get("false_picks") == 0, f"{report.get('false_picks')} false pick(s)")
-    if via_search_path:
-        check((report.get("picks_via_search_path") or 0) >= 1,
-              "apple B was not picked via the Search arm's path (picks_via_search_path "
-              f"{report.get('picks_via_search_path')})")
+    check((report.get("picks_via_search_path") or 0) >= 1,
+          "apple B was not picked via the Search arm's path (picks_via_search_path "
+          f"{report.get('picks_via_search_path')})")
     for key in ("detection_precision", "detection_recall_of_reachable", "localization_error_p50_m",
                 "perception_latency_sim_s", "fsm_state_durations_sim_s", "camera_snapshots"):
         check(key in report, f"report.json lacks {key}")
@@ -210,14 +209,12 @@ def scenario_camera_faults(args, run_dir):
     check(dropped and max(dropped) > 0, "the simulator dropped no camera frame: the fault was not injected")
     check(holes and max(holes) > 0, "the simulator punched no depth hole: the fault was not injected")
     report = read_report(run_dir)
-    # Both apples must reach the bin; not which node B was picked under. With the depth holed in
-    # both cameras the Search arm's blue node for B is a pinhole placement, and the Grasp arm,
-    # travelling the Search arm's path, can place B more than the graph's 5 cm association
-    # distance from it (fresh-clone CI at e146964: 5.3 cm): B becomes a second, red node, picked
-    # from the path's end but not counted as via the path, and the blue one is given up. Two
-    # nodes for one apple is a graph defect (ARCHITECTURE.md, next steps); paper_two_apples and
-    # the kill scenarios, with depth, still require B via the path.
-    check_harvested(report, via_search_path=False)
+    # B via the Search arm's path too: with the depth holed in both cameras the Search arm's blue
+    # node for B is a pinhole placement, which the graph associates along its camera ray by the
+    # pinhole range's uncertainty (AppleGraphConfig.pinhole_range_share). Before that, fresh-clone
+    # CI at e146964 saw the Grasp arm place B 5.3 cm from it, beyond the 5 cm association: a
+    # second node, picked but not counted as via the path.
+    check_harvested(report)
     check(code == 0, f"coharvest_launch exit code {code}, expected 0")
     check_nothing_repicked(run_dir)
 

@@ -68,7 +68,13 @@ std::vector<std::function<void(HarvestJournal&)>> scriptedRun() {
         (void)j.graspArmMoved({0.0, 0.40, 0.50}, 1.0);
       },
       [](HarvestJournal& j) { (void)j.observe(observation(ObservingArm::kGraspArm, 0.10, 0.60, 0.60, 0.075, 1.5)); },
-      [](HarvestJournal& j) { (void)j.observe(observation(ObservingArm::kSearchArm, -0.20, 0.60, 0.50, 0.080, 1.7)); },
+      [](HarvestJournal& j) {
+        // B's depth was unreliable: placed by the pinhole model from the Search arm's camera.
+        planning::AppleObservation b = observation(ObservingArm::kSearchArm, -0.20, 0.60, 0.50, 0.080, 1.7);
+        b.by_pinhole = true;
+        b.camera_world = {-0.6, 0.2, 0.7};
+        (void)j.observe(b);
+      },
       [](HarvestJournal& j) { (void)j.commandIssued(ArmRole::kGrasp, "approach_and_grasp", 1, 2.0); },
       [](HarvestJournal& j) {
         (void)j.graspArmMoved({0.05, 0.50, 0.55}, 2.5);
@@ -117,6 +123,8 @@ TEST_F(HarvestJournalTest, RestartRebuildsExactlyTheSameState) {
   }
   const HarvestJournal reopened(path_, workspace(), {}, false);
   EXPECT_EQ(describe(reopened), before);
+  EXPECT_TRUE(reopened.graph().node(2).placed_by_pinhole);
+  EXPECT_EQ(reopened.graph().node(2).pinhole_camera, Eigen::Vector3d(-0.6, 0.2, 0.7));
   EXPECT_EQ(reopened.recovery().records_replayed, 14U);
   EXPECT_TRUE(reopened.recovery().tail_problem.empty());
   EXPECT_EQ(reopened.progress().last_command_id, 2U);

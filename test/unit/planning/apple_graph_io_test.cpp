@@ -44,6 +44,8 @@ void expectSameGraph(const AppleGraph& a, const AppleGraph& b) {
     EXPECT_EQ(x.observations, y.observations);
     EXPECT_EQ(x.verified_empty, y.verified_empty);
     EXPECT_EQ(x.proposed_approach, y.proposed_approach);
+    EXPECT_EQ(x.placed_by_pinhole, y.placed_by_pinhole);
+    EXPECT_EQ(x.pinhole_camera, y.pinhole_camera);
   }
   for (std::size_t i = 0; i < a.edgeCount(); ++i) {
     EXPECT_EQ(a.edges()[i].type, b.edges()[i].type);
@@ -64,6 +66,25 @@ TEST(AppleGraphIo, RoundTripKeepsEveryNodeEdgeAndBit) {
   for (NodeId id = 0; id < graph.nodeCount(); ++id) {
     EXPECT_EQ(graph.shortestPath(id).nodes, back.shortestPath(id).nodes) << "node " << id;
   }
+}
+
+TEST(AppleGraphIo, APinholePlacedNodeKeepsItsCamera) {
+  AppleGraph graph(unitBall());
+  AppleObservation pinhole;
+  pinhole.arm = ObservingArm::kSearchArm;
+  pinhole.location_world = {0.6, 0.1, 0.2};
+  pinhole.diameter_m = 0.08;
+  pinhole.by_pinhole = true;
+  pinhole.camera_world = {0.05, -0.2, 0.3};
+  const NodeId apple = graph.integrateObservation(pinhole).node;
+  const std::string text = serializeAppleGraph(graph);
+  EXPECT_THAT(text, HasSubstr(" - pinhole 0.05 -0.2 0.3\n"));
+  const AppleGraph back = parseAppleGraph(text, "memory", unitBall());
+  expectSameGraph(graph, back);
+  EXPECT_TRUE(back.node(apple).placed_by_pinhole);
+  std::string bad_tail = text;
+  bad_tail.replace(bad_tail.find(" pinhole "), 9, " lidar__ ");
+  EXPECT_THAT(parseError(bad_tail), HasSubstr("field 14 is 'lidar__'"));
 }
 
 TEST(AppleGraphIo, AnEmptyGraphRoundTrips) {

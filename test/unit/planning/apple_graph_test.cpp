@@ -1,6 +1,7 @@
 #include "coharvest/planning/apple_graph.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <thread>
@@ -210,6 +211,90 @@ TEST(AppleGraph, RepeatedObservationsAreAssociatedByDistanceAndSize) {
   EXPECT_EQ(graph.nodeCount(), 3u);
 }
 
+AppleObservation seenByPinhole(ObservingArm arm, const Eigen::Vector3d& location, const Eigen::Vector3d& camera,
+                               double diameter = 0.08) {
+  AppleObservation observation = seen(arm, location, diameter);
+  observation.by_pinhole = true;
+  observation.camera_world = camera;
+  return observation;
+}
+
+// camera_faults at e146964: the Search arm's pinhole node for B lay 5.3 cm from the Grasp arm's
+// view of it, mostly in range, and B got a second node.
+TEST(AppleGraph, APinholeNodeReachesFurtherAlongItsRayOnlyAndADepthPlacementReplacesIt) {
+  AppleGraph graph(unitBall());
+  graph.graspArmMoved({0.0, 0.0, 0.0}, 0.0);
+  const Eigen::Vector3d search_camera(0.0, 0.0, 0.0);
+  const NodeId apple =
+      graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.6, 0.0, 0.0}, search_camera)).node;
+  EXPECT_TRUE(graph.node(apple).placed_by_pinhole);
+  EXPECT_EQ(graph.node(apple).pinhole_camera, search_camera);
+
+  // 5.4 cm off, across the ray by 5.4 cm: as far as any other apple; a neighbour.
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kGraspArm, {0.6, 0.054, 0.0}, 0.08)).outcome,
+            ObservationOutcome::kNewRedNode);
+  // 5.4 cm off, but 5.3 cm of it in range (0.35 x 0.6 m may be): the same apple, though its
+  // measured 5 cm is 3 cm from the 8 cm the pinhole model assumed.
+  const ObservationResult seen_by_depth =
+      graph.integrateObservation(seen(ObservingArm::kGraspArm, {0.547, -0.01, 0.0}, 0.05));
+  EXPECT_EQ(seen_by_depth.outcome, ObservationOutcome::kBlueTurnedRed);
+  EXPECT_EQ(seen_by_depth.node, apple);
+  EXPECT_EQ(graph.nodeCount(), 3u);
+  // The depth placement replaces the pinhole one rather than averaging with it.
+  EXPECT_FALSE(graph.node(apple).placed_by_pinhole);
+  EXPECT_EQ(graph.node(apple).location, Eigen::Vector3d(0.547, -0.01, 0.0));
+  EXPECT_EQ(graph.node(apple).estimated_diameter_m, 0.05);
+  EXPECT_EQ(graph.node(apple).observations, 1u);
+
+  // A later pinhole look 7 cm deeper along its ray is the same apple and moves nothing.
+  const ObservationResult pinhole_again =
+      graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.617, -0.0113, 0.0}, search_camera));
+  EXPECT_EQ(pinhole_again.outcome, ObservationOutcome::kUpdatedNode);
+  EXPECT_EQ(pinhole_again.node, apple);
+  EXPECT_EQ(graph.node(apple).location, Eigen::Vector3d(0.547, -0.01, 0.0));
+  EXPECT_EQ(graph.node(apple).observations, 1u);
+  // Now the node is depth-placed: a depth view 5.4 cm off in the same direction is another apple.
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kGraspArm, {0.601, -0.0107, 0.0}, 0.05)).outcome,
+            ObservationOutcome::kNewRedNode);
+}
+
+TEST(AppleGraph, OfTwoPinholeLooksTheNearerPlacesTheNode) {
+  AppleGraph graph(unitBall());
+  const NodeId apple =
+      graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.6, 0.0, 0.0}, {0.0, 0.0, 0.0})).node;
+  EXPECT_EQ(graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.56, 0.005, 0.0}, {0.3, 0.0, 0.0}))
+                .node,
+            apple);
+  EXPECT_EQ(graph.node(apple).location, Eigen::Vector3d(0.56, 0.005, 0.0));
+  EXPECT_EQ(graph.node(apple).pinhole_camera, Eigen::Vector3d(0.3, 0.0, 0.0));
+  EXPECT_EQ(graph.node(apple).observations, 2u);
+  // A farther look, 8 cm deeper along its own ray: associated, but it does not move the node.
+  EXPECT_EQ(graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.64, 0.0, 0.0}, {0.0, 0.0, 0.0}))
+                .node,
+            apple);
+  EXPECT_EQ(graph.node(apple).location, Eigen::Vector3d(0.56, 0.005, 0.0));
+  EXPECT_EQ(graph.node(apple).observations, 3u);
+  EXPECT_TRUE(graph.node(apple).placed_by_pinhole);
+  EXPECT_EQ(graph.nodeCount(), 1u);
+}
+
+TEST(AppleGraph, APinholeObservationNeedsTheCameraItWasMadeFrom) {
+  AppleGraph graph(unitBall());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THAT(messageOf([&] {
+                graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.5, 0.0, 0.0}, {nan, 0.0, 0.0}));
+              }),
+              HasSubstr("camera_world"));
+  EXPECT_THAT(messageOf([&] {
+                graph.integrateObservation(seenByPinhole(ObservingArm::kSearchArm, {0.5, 0.0, 0.0}, {0.5, 0.0, 0.0}));
+              }),
+              HasSubstr("camera_pose"));
+  EXPECT_EQ(graph.nodeCount(), 0u);
+  AppleGraphConfig config;
+  config.pinhole_range_share = 1.5;
+  EXPECT_THAT(messageOf([&] { (void)AppleGraph(unitBall(), config); }), HasSubstr("pinhole_range_share"));
+}
+
 TEST(AppleGraph, RejectsAnImplausibleDiameter) {
   AppleGraph graph(unitBall());
   EXPECT_THAT(messageOf([&] {
@@ -307,6 +392,12 @@ TEST(AppleGraph, DetectionsAtAVerifiedEmptyPlaceAreSuppressed) {
   EXPECT_EQ(again.outcome, ObservationOutcome::kSuppressed);
   EXPECT_EQ(again.node, apple);
   EXPECT_EQ(graph.nodeCount(), 2u);
+  // A pinhole look 6 cm deeper along its ray is that place too; a depth one there is not.
+  EXPECT_EQ(graph.integrateObservation(seenByPinhole(ObservingArm::kGraspArm, {0.56, 0.0, 0.0}, {0.0, 0.0, 0.0}))
+                .outcome,
+            ObservationOutcome::kSuppressed);
+  EXPECT_EQ(graph.integrateObservation(seen(ObservingArm::kGraspArm, {0.56, 0.0, 0.0})).outcome,
+            ObservationOutcome::kNewRedNode);
 }
 
 struct ProposalFixture : ::testing::Test {
