@@ -1511,8 +1511,8 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   // of the wrist, passed lines that the feel for the skin then found blocked a few centimetres
   // in (orchard_row seeds 11-15: 8 of 11 seals missed, the cup stopped 5-11 cm from the apple's
   // centre, mostly the camera, 8.5 cm off the tool axis, in mapped wood). So every axis is tried
-  // with each turn of the wrist, at the pre-grasp pose, two poses between and the skin. Axes
-  // within 5 degrees of one already listed add nothing.
+  // with each turn of the wrist, on the arm's own IK branch from the pre-grasp pose to where the
+  // feel ends (line_is_free below). Axes within 5 degrees of one already listed add nothing.
   struct ApproachLine {
     Eigen::Vector3d axis;
     double roll = 0.0;  // of the wrist about the axis, from the pose nearest the arm's now
@@ -1558,18 +1558,43 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     // of them refused at the pre-grasp pose (no IK at the edge of the reach, or links in mapped
     // wood) where the sim's truth found the grasp pose free.
     const double standoffs[] = {config_.grasp.standoff_m, 0.5 * config_.grasp.standoff_m};
+    // The line as the arm will follow it: at the pre-grasp pose the first free IK solution
+    // nearest the joints now (what the pre-grasp plan takes), then every 2 cm on to where the
+    // feel for the skin ends, `seal_search_m` past it, the solution nearest the last one, which
+    // must be free itself (the line moves go through IK points nearest the last, `alongLine`,
+    // and cannot change elbow or wrist on the way). A free solution of any branch at four
+    // points had passed lines whose feel was then refused 1-2 cm in, the upper arm in mapped
+    // wood (orchard_row seeds 11-15 at 567b4d1: 5 of 6 feels along the line failed so).
+    const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
+    const core::JointVector6 joints_now = currentJoints();
+    const auto line_is_free = [&](const Eigen::Vector3d& a, double roll, double standoff) {
+      std::optional<core::JointVector6> q;
+      for (const core::JointVector6& s : planner_.ik().solveNear(base_T_world * along(a, roll, standoff), joints_now)) {
+        if (checker_.check(s) == planning::StateValidity::kValid) {
+          q = s;
+          break;
+        }
+      }
+      if (!q) return false;
+      constexpr double kLineCheckStepM = 0.02;
+      constexpr double kBranchJumpRad = 0.5;  // more between 2 cm points is another branch
+      const double deepest = -config_.grasp.seal_search_m;
+      const int steps = std::max(3, static_cast<int>(std::ceil((standoff - deepest) / kLineCheckStepM)));
+      for (int i = 1; i <= steps; ++i) {
+        const double from_skin = standoff - (standoff - deepest) * i / steps;
+        const std::optional<core::JointVector6> next = planner_.ik().nearest(base_T_world * along(a, roll, from_skin), *q);
+        if (!next || (*next - *q).cwiseAbs().maxCoeff() > kBranchJumpRad ||
+            checker_.check(*next) != planning::StateValidity::kValid) {
+          return false;
+        }
+        q = next;
+      }
+      return true;
+    };
     for (const double standoff : standoffs) {
       for (std::size_t k = 0; k < candidates.size(); ++k) {
         for (const double roll : kToolRolls) {
-          bool open = true;
-          for (const double share : {1.0, 2.0 / 3.0, 1.0 / 3.0, 0.0}) {
-            const double from_skin = config_.grasp.contact_offset_m + share * (standoff - config_.grasp.contact_offset_m);
-            if (!poseHasFreeSolution(along(candidates[k], roll, from_skin), false)) {
-              open = false;
-              break;
-            }
-          }
-          if (!open) continue;
+          if (!line_is_free(candidates[k], roll, standoff)) continue;
           if (open_lines.empty() && (k > 0 || roll != 0.0 || standoff != standoffs[0])) {
             line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(candidates.size()) + " (wrist turned " +
                         std::to_string(std::lround(roll * 180.0 / kPi)) + " deg" +

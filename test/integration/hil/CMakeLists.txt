@@ -43,8 +43,9 @@ set(_hil_scenarios
 # Fresh-clone CI at e146964 then picked both apples but failed the check that B was picked via the
 # Search arm's path: the Search arm's pinhole-placed blue node for B lay 5.3 cm from where the Grasp
 # arm, travelling that path, saw B (the graph associates within 5 cm), so B was picked as a second,
-# red node. camera_faults now requires both apples in the bin, not B's node (run_scenario.py);
-# paper_two_apples and the kill scenarios still require B via the path. run_scenario.py also has
+# red node. Since a064ddb the graph keeps a pinhole-placed node's camera and associates along its
+# ray by the pinhole range's uncertainty (AppleGraphConfig::pinhole_range_share), and camera_faults
+# requires B via the Search arm's path again, as paper_two_apples and the kill scenarios do. run_scenario.py also has
 # orchard_row_seed11/12, not registered: the orchard picks about half of its ~20 reachable apples,
 # not 90 % (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)

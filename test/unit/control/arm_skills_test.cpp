@@ -428,10 +428,12 @@ TEST(ArmSkillsTest, APreGraspPoseOutOfReachOnEveryLineIsBroughtHalfWayNearerTheA
   ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
   EXPECT_TRUE(outcome.holding_apple);
   EXPECT_NE(rig.skills.motionTimings().find("pre-grasp 80 cm from the skin"), std::string::npos) << rig.skills.motionTimings();
-  // It went out to about 0.84 m from the centre (0.8 m from the skin) and not beyond.
+  // It went out to the pre-grasp pose 0.84 m from the centre (0.8 m from the skin), never to
+  // the 1.64 m of the whole standoff. The one line the arm's own IK branch keeps free over those
+  // 80 cm is a wide one (axis 15), and the joint path to it swings out to ~0.93 m on the way.
   ASSERT_TRUE(farthest_before_seal.has_value());
   EXPECT_GT(*farthest_before_seal, 0.8);
-  EXPECT_LT(*farthest_before_seal, 0.9);
+  EXPECT_LT(*farthest_before_seal, 1.0) << rig.skills.motionTimings();
 }
 
 TEST(ArmSkillsTest, ALineTheCupWasStoppedOnIsTriedLastWhenTheSameAppleIsApproachedAgain) {
@@ -1744,6 +1746,87 @@ TEST(ArmSkillsTest, AnAppleWhoseLinesNearTheShouldersAreAllBlockedIsApproachedFr
     EXPECT_LT(axis_at_seal->dot(line), std::cos(10.0 * kDeg)) << "sealed along a line with a twig on it | " << rig.skills.motionTimings();
   }
   EXPECT_GT(axis_at_seal->dot(straight), std::cos(40.0 * kDeg)) << "the wide lines are about 20-35 degrees off the shoulder's";
+}
+
+TEST(ArmSkillsTest, ALineIsOpenOnlyWhenTheArmsOwnBranchIsFreeAllAlongIt) {
+  // A twig the elbow or a wrist joint meets, on the IK branch the arm takes, as the cup comes in
+  // along the camera's line of sight to the skin; another branch of that contact pose is free of
+  // it. A check that takes any free solution at a few points passed such lines, and the arm,
+  // which cannot change branch on a line move, was stopped on them (orchard_row: the upper arm
+  // in mapped wood 1-2 cm into the feel for the skin).
+  const ArmConfig probe = graspConfig();
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, probe.world_T_base);
+  const core::UrInverseKinematics ik(model, "base", "tcp");
+  const Eigen::Isometry3d world_T_root =
+      probe.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base"));
+  const Eigen::Vector3d line = (kAppleA - poses.worldTCamera(probe.initial_q).translation()).normalized();
+  const Eigen::Matrix3d reference = poses.worldTTcp(probe.initial_q).linear();
+  const double radius = 0.04;
+  const auto on_line = [&](double from_skin) {
+    return probe.world_T_base.inverse(Eigen::Isometry) *
+           ArmSkills::lookAtPose(kAppleA - line * (radius + from_skin), kAppleA, reference);
+  };
+  const auto blocked_by = [&](const Eigen::Vector3d& at, const core::JointVector6& joints) {
+    planning::WorldObstacles obstacles;
+    planning::ObstacleBox box;
+    box.world_T_box.translation() = at;
+    box.size = Eigen::Vector3d::Constant(0.02);
+    obstacles.boxes.push_back(box);
+    const planning::ArmCollisionChecker checker(model, world_T_root, obstacles);
+    return checker.check(joints) != planning::StateValidity::kValid;
+  };
+  // What the pre-grasp plan takes: the first free solution nearest the joints now.
+  std::optional<core::JointVector6> pre_grasp_on_branch;
+  for (const core::JointVector6& q : ik.solveNear(on_line(probe.grasp.standoff_m), probe.initial_q)) {
+    if (!blocked_by(Eigen::Vector3d(9.0, 9.0, 9.0), q)) {
+      pre_grasp_on_branch = q;
+      break;
+    }
+  }
+  ASSERT_TRUE(pre_grasp_on_branch.has_value());
+  core::JointVector6 contact_on_branch = *pre_grasp_on_branch;
+  for (double from_skin = probe.grasp.standoff_m - 0.01; from_skin > probe.grasp.contact_offset_m - 1e-9; from_skin -= 0.01) {
+    const std::optional<core::JointVector6> next = ik.nearest(on_line(std::max(from_skin, probe.grasp.contact_offset_m)), contact_on_branch);
+    ASSERT_TRUE(next.has_value());
+    contact_on_branch = *next;
+  }
+  // Somewhere that branch's links reach at the contact pose and not at the pre-grasp pose or the
+  // start, while another branch reaches the skin free of it: searched on a 2 cm grid round the
+  // links at the contact pose.
+  const std::vector<core::JointVector6> contact_branches = ik.solveNear(on_line(probe.grasp.contact_offset_m), contact_on_branch);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  for (const Eigen::Isometry3d& link : model.linkPoses(contact_on_branch)) {
+    lo = lo.cwiseMin(world_T_root * link.translation());
+    hi = hi.cwiseMax(world_T_root * link.translation());
+  }
+  std::optional<Eigen::Vector3d> twig;
+  for (double x = lo.x() - 0.1; x < hi.x() + 0.1 && !twig; x += 0.02) {
+    for (double y = lo.y() - 0.1; y < hi.y() + 0.1 && !twig; y += 0.02) {
+      for (double z = lo.z() - 0.1; z < hi.z() + 0.1 && !twig; z += 0.02) {
+        const Eigen::Vector3d at(x, y, z);
+        if (!blocked_by(at, contact_on_branch) || blocked_by(at, *pre_grasp_on_branch) || blocked_by(at, probe.initial_q)) continue;
+        if (std::all_of(contact_branches.begin() + 1, contact_branches.end(),
+                        [&](const core::JointVector6& other) { return blocked_by(at, other); })) {
+          continue;
+        }
+        twig = at;
+      }
+    }
+  }
+  ASSERT_TRUE(twig.has_value()) << "no point blocks that branch's contact pose alone";
+  ArmConfig config = graspConfig();
+  config.fixed_boxes.push_back({"twig", *twig, Eigen::Vector3d::Constant(0.02)});
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [&](const core::JointVector6& j) { return (poses.worldTTcp(j).translation() - kAppleA).norm() < 0.052; };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{33, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  // Another line (or the same axis with the wrist turned, another branch) taken from the start:
+  // no move on the way was refused.
+  EXPECT_EQ(rig.skills.motionTimings().find("refused"), std::string::npos) << rig.skills.motionTimings();
+  EXPECT_EQ(rig.skills.motionTimings().find("blocked"), std::string::npos) << rig.skills.motionTimings();
 }
 
 }  // namespace
