@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "coharvest/control/in_image_picture.hpp"
+#include "coharvest/planning/apple_graph.hpp"
 #include "coharvest/planning/depth_image.hpp"
 #include "coharvest/planning/in_image_rrt_connect.hpp"
 
@@ -1104,23 +1105,10 @@ std::vector<ArmSkills::VisitedNode> ArmSkills::visitsAt(const Eigen::Vector3d& t
 }
 
 namespace {
-/// Where an apple a frame placed lies from `target`, split along the camera's ray through the
-/// apple (positive: deeper than the target) and across it; the pinhole model's bearing is good,
-/// its range is not, so the two are judged apart.
-struct RayOffset {
-  double range = 0.0;  ///< camera to the apple
-  double along = 0.0;
-  double across = 0.0;
-};
-RayOffset offsetAlongCameraRay(const PerceivedFrame& frame, const LocatedApple& apple, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d camera = frame.world_T_camera.translation();
-  RayOffset o;
-  o.range = (apple.position_world - camera).norm();
-  const Eigen::Vector3d ray = (apple.position_world - camera) / std::max(o.range, 1e-9);
-  const Eigen::Vector3d offset = apple.position_world - target;
-  o.along = offset.dot(ray);
-  o.across = (offset - o.along * ray).norm();
-  return o;
+/// Where an apple a frame placed lies from `target`, along the camera's ray through the apple
+/// (positive: deeper than the target) and across it.
+planning::RayOffset offsetAlongCameraRay(const PerceivedFrame& frame, const LocatedApple& apple, const Eigen::Vector3d& target) {
+  return planning::splitAlongRay(frame.world_T_camera.translation(), apple.position_world, apple.position_world - target);
 }
 }  // namespace
 
@@ -1132,8 +1120,7 @@ const LocatedApple* ArmSkills::nearestTo(const PerceivedFrame& frame, const Eige
     double d = (apple.position_world - target).norm();
     if (apple.method == perception::LocalizationMethod::kPinhole) {
       // The range gated by its own uncertainty.
-      const RayOffset o = offsetAlongCameraRay(frame, apple, target);
-      d = std::hypot(o.across, o.along * gate / std::max(gate, kPinholeRangeShare * o.range));
+      d = planning::pinholeGatedDistance(offsetAlongCameraRay(frame, apple, target), gate, kPinholeRangeShare);
     }
     if (d <= best_distance) {
       best = &apple;
@@ -1677,7 +1664,7 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
       // aside. hil camera_faults (every apple's depth holed) failed 1 run in 6 so: apple B
       // placed 7-11 cm deeper and 5 cm aside, twice, the cup met it 0.66-0.73 rad off its centre
       // and knocked it off. A placement nearer than the aim is taken (the cup feels forward).
-      const RayOffset o = offsetAlongCameraRay(*live, *again, centre);
+      const planning::RayOffset o = offsetAlongCameraRay(*live, *again, centre);
       if (o.along > std::max(kPinholeDeeperFloorM, kPinholeDeeperShare * o.range)) {
         by_pinhole = true;
         look_range = (centre - live->world_T_camera.translation()).norm();

@@ -75,7 +75,7 @@ class Fields {
     return text_.substr(position_).find_first_not_of(' ') == std::string_view::npos;
   }
   void end() {
-    if (text_.substr(position_).find_first_not_of(' ') != std::string_view::npos) {
+    if (!atEnd()) {
       throw std::invalid_argument("unexpected text after field " + std::to_string(index_));
     }
   }

@@ -536,31 +536,30 @@ NodeId AppleGraph::findNearest(const Eigen::Vector3d& location, double radius,
   return best;
 }
 
-namespace {
-/// `offset` with its part along the ray from `camera` through `placed` scaled by
-/// gate / max(gate, share * range): a pinhole placement is as far from a point as its range
-/// uncertainty makes it, its bearing being good.
-double rayScaledDistance(const Eigen::Vector3d& offset, const Eigen::Vector3d& camera, const Eigen::Vector3d& placed,
-                         double gate_m, double share) {
-  const double range = (placed - camera).norm();
-  const Eigen::Vector3d ray = (placed - camera) / std::max(range, 1e-9);
-  const double along = offset.dot(ray);
-  const double across = (offset - along * ray).norm();
-  return std::hypot(across, along * gate_m / std::max(gate_m, share * range));
+RayOffset splitAlongRay(const Eigen::Vector3d& camera, const Eigen::Vector3d& placed, const Eigen::Vector3d& offset) {
+  RayOffset o;
+  o.range = (placed - camera).norm();
+  const Eigen::Vector3d ray = (placed - camera) / std::max(o.range, 1e-9);
+  o.along = offset.dot(ray);
+  o.across = (offset - o.along * ray).norm();
+  return o;
 }
-}  // namespace
+
+double pinholeGatedDistance(const RayOffset& offset, double gate_m, double range_share) {
+  return std::hypot(offset.across, offset.along * gate_m / std::max(gate_m, range_share * offset.range));
+}
 
 double AppleGraph::associationDistance(const GraphNode& node, const AppleObservation& observation,
                                        double gate_m) const {
   const Eigen::Vector3d offset = observation.location_world - node.location;
   double distance = offset.norm();
   if (observation.by_pinhole) {
-    distance = std::min(distance, rayScaledDistance(offset, observation.camera_world, observation.location_world,
-                                                    gate_m, config_.pinhole_range_share));
+    distance = std::min(distance, pinholeGatedDistance(splitAlongRay(observation.camera_world, observation.location_world, offset),
+                                                       gate_m, config_.pinhole_range_share));
   }
   if (node.placed_by_pinhole) {
-    distance = std::min(distance, rayScaledDistance(offset, node.pinhole_camera, node.location, gate_m,
-                                                    config_.pinhole_range_share));
+    distance = std::min(distance, pinholeGatedDistance(splitAlongRay(node.pinhole_camera, node.location, offset), gate_m,
+                                                       config_.pinhole_range_share));
   }
   return distance;
 }

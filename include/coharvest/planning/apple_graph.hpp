@@ -113,6 +113,20 @@ struct SphericalShellWorkspace {
   [[nodiscard]] WorkspacePredicate predicate() const;
 };
 
+/// An offset from a point placed by a camera, split along the camera's ray through that point
+/// (positive: deeper) and across it, with the camera's range to the point. The pinhole model's
+/// bearing is good and its range is not, so the two are judged apart.
+struct RayOffset {
+  double range = 0.0;
+  double along = 0.0;
+  double across = 0.0;
+};
+[[nodiscard]] RayOffset splitAlongRay(const Eigen::Vector3d& camera, const Eigen::Vector3d& placed,
+                                      const Eigen::Vector3d& offset);
+/// What a gate of `gate_m` compares with for a pinhole placement: the offset across the ray as
+/// it is, along it scaled by gate / max(gate, range_share x range), its range's uncertainty.
+[[nodiscard]] double pinholeGatedDistance(const RayOffset& offset, double gate_m, double range_share);
+
 struct AppleGraphConfig {
   /// An observation is the same apple as a node when their centres are this close (m). Two
   /// distinct apples' centres are at least one diameter apart (>= 0.06 m for the smallest fruit
