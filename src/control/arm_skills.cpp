@@ -960,13 +960,18 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
   return m;
 }
 
+std::optional<core::JointVector6> ArmSkills::firstFreeSolution(const Eigen::Isometry3d& world_T_tcp,
+                                                               const core::JointVector6& near) const {
+  for (const core::JointVector6& q : planner_.ik().solveNear(config_.world_T_base.inverse(Eigen::Isometry) * world_T_tcp, near)) {
+    if (checker_.check(q) == planning::StateValidity::kValid) return q;
+  }
+  return std::nullopt;
+}
+
 bool ArmSkills::poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp, bool any_roll) const {
-  const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
   const core::JointVector6 near = currentJoints();
   for (const double roll : std::span(kToolRolls).first(any_roll ? kToolRolls.size() : 1)) {
-    for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * turnedAboutToolAxis(world_T_tcp, roll), near)) {
-      if (checker_.check(q) == planning::StateValidity::kValid) return true;
-    }
+    if (firstFreeSolution(turnedAboutToolAxis(world_T_tcp, roll), near)) return true;
   }
   return false;
 }
@@ -1555,13 +1560,7 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     const Eigen::Isometry3d base_T_world = config_.world_T_base.inverse(Eigen::Isometry);
     const core::JointVector6 joints_now = currentJoints();
     const auto line_is_free = [&](const Eigen::Vector3d& a, double roll, double standoff) {
-      std::optional<core::JointVector6> q;
-      for (const core::JointVector6& s : planner_.ik().solveNear(base_T_world * along(a, roll, standoff), joints_now)) {
-        if (checker_.check(s) == planning::StateValidity::kValid) {
-          q = s;
-          break;
-        }
-      }
+      std::optional<core::JointVector6> q = firstFreeSolution(along(a, roll, standoff), joints_now);
       if (!q) return false;
       constexpr double kLineCheckStepM = 0.02;
       constexpr double kBranchJumpRad = 0.5;  // more between 2 cm points is another branch

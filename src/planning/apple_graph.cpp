@@ -522,15 +522,15 @@ const AppleGraph::ConnectivityIndex& AppleGraph::connectivityIndex() const {
   return index;
 }
 
-NodeId AppleGraph::findNearest(const Eigen::Vector3d& location, double radius,
+NodeId AppleGraph::findNearest(double radius, const std::function<double(const GraphNode&)>& distance,
                                const std::function<bool(const GraphNode&)>& accept) const {
   NodeId best = kNoNode;
   double best_distance = radius;
   for (const GraphNode& candidate : nodes_) {
-    const double distance = (candidate.location - location).norm();
-    if (distance <= best_distance && accept(candidate)) {
+    const double d = distance(candidate);
+    if (d <= best_distance && accept(candidate)) {
       best = candidate.id;
-      best_distance = distance;
+      best_distance = d;
     }
   }
   return best;
@@ -565,27 +565,23 @@ double AppleGraph::associationDistance(const GraphNode& node, const AppleObserva
 }
 
 NodeId AppleGraph::findAppleMatch(const AppleObservation& observation) const {
-  NodeId best = kNoNode;
-  double best_distance = config_.association_distance_m;
-  for (const GraphNode& candidate : nodes_) {
-    if (candidate.type != NodeType::kApple) continue;
-    const double distance = associationDistance(candidate, observation, config_.association_distance_m);
-    if (distance > best_distance) continue;
-    // A pinhole placement's diameter was assumed, not measured: it says nothing about which fruit.
-    const bool sizes_measured = !observation.by_pinhole && !candidate.placed_by_pinhole;
-    if (sizes_measured &&
-        std::abs(candidate.estimated_diameter_m - observation.diameter_m) > config_.association_diameter_tolerance_m) {
-      // A centre inside the other's sphere is one fruit, whatever the sizes say: an apple seen
-      // partly (leaves, the image's edge) measures small. On orchard_row seed 11 a first look
-      // that measured one 4.5 cm across and a full view of it at 7 cm made two nodes 1.5 cm
-      // apart; after the pick the other was travelled to and found empty 120 s later.
-      const double larger_radius = 0.5 * std::max(candidate.estimated_diameter_m, observation.diameter_m);
-      if ((candidate.location - observation.location_world).norm() >= larger_radius) continue;
-    }
-    best = candidate.id;
-    best_distance = distance;
-  }
-  return best;
+  const double gate = config_.association_distance_m;
+  return findNearest(
+      gate, [&](const GraphNode& candidate) { return associationDistance(candidate, observation, gate); },
+      [&](const GraphNode& candidate) {
+        if (candidate.type != NodeType::kApple) return false;
+        // A pinhole placement's diameter was assumed, not measured: it says nothing about which fruit.
+        if (observation.by_pinhole || candidate.placed_by_pinhole) return true;
+        if (std::abs(candidate.estimated_diameter_m - observation.diameter_m) <= config_.association_diameter_tolerance_m) {
+          return true;
+        }
+        // A centre inside the other's sphere is one fruit, whatever the sizes say: an apple seen
+        // partly (leaves, the image's edge) measures small. On orchard_row seed 11 a first look
+        // that measured one 4.5 cm across and a full view of it at 7 cm made two nodes 1.5 cm
+        // apart; after the pick the other was travelled to and found empty 120 s later.
+        const double larger_radius = 0.5 * std::max(candidate.estimated_diameter_m, observation.diameter_m);
+        return (candidate.location - observation.location_world).norm() < larger_radius;
+      });
 }
 
 void AppleGraph::fuse(GraphNode& node, const AppleObservation& observation) {
@@ -668,16 +664,10 @@ ObservationResult AppleGraph::integrateObservation(const AppleObservation& obser
 
   const NodeId match = findAppleMatch(observation);
   if (match == kNoNode) {
-    NodeId empty = kNoNode;
-    double empty_distance = config_.verified_empty_suppression_m;
-    for (const GraphNode& candidate : nodes_) {
-      if (!candidate.verified_empty) continue;
-      const double distance = associationDistance(candidate, observation, config_.verified_empty_suppression_m);
-      if (distance <= empty_distance) {
-        empty = candidate.id;
-        empty_distance = distance;
-      }
-    }
+    const double gate = config_.verified_empty_suppression_m;
+    const NodeId empty = findNearest(
+        gate, [&](const GraphNode& candidate) { return associationDistance(candidate, observation, gate); },
+        [](const GraphNode& candidate) { return candidate.verified_empty; });
     if (empty != kNoNode) {
       return {ObservationOutcome::kSuppressed, empty};
     }
@@ -719,7 +709,8 @@ ObservationResult AppleGraph::integrateObservation(const AppleObservation& obser
 GraspArmMoveResult AppleGraph::graspArmMoved(const Eigen::Vector3d& location_world, double time_s) {
   requireFinite(location_world, "graspArmMoved location");
   GraspArmMoveResult result;
-  result.node = findNearest(location_world, config_.waypoint_merge_distance_m,
+  result.node = findNearest(config_.waypoint_merge_distance_m,
+                            [&](const GraphNode& candidate) { return (candidate.location - location_world).norm(); },
                             [](const GraphNode& candidate) { return candidate.colour == NodeColour::kGreen; });
   if (result.node == kNoNode) {
     GraphNode waypoint;

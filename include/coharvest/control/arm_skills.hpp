@@ -281,6 +281,10 @@ class ArmSkills {
   /// turns it, passes the checker as the obstacles stand now (no motion, no planning);
   /// `any_roll` false: the pose as given only.
   [[nodiscard]] bool poseHasFreeSolution(const Eigen::Isometry3d& world_T_tcp, bool any_roll = true) const;
+  /// The first IK solution of `world_T_tcp` nearest `near` that passes the checker as the
+  /// obstacles stand now: the one a plan to that pose takes (JointSpacePlanner::planToPose).
+  [[nodiscard]] std::optional<core::JointVector6> firstFreeSolution(const Eigen::Isometry3d& world_T_tcp,
+                                                                   const core::JointVector6& near) const;
   /// Sends the planned move and waits until the arm is at `goal` and still; `stop_when`, when
   /// given and true on a poll, holds the arm where it is and counts as arrived.
   [[nodiscard]] Motion execute(const planning::MoveResult& move, const core::JointVector6& goal, const std::string& what,

@@ -303,7 +303,8 @@ class AppleGraph {
   /// placements; along a pinhole placement's ray, scaled down by its range uncertainty.
   [[nodiscard]] double associationDistance(const GraphNode& node, const AppleObservation& observation,
                                            double gate_m) const;
-  [[nodiscard]] NodeId findNearest(const Eigen::Vector3d& location, double radius,
+  /// The node nearest by `distance` within `radius` that `accept` passes.
+  [[nodiscard]] NodeId findNearest(double radius, const std::function<double(const GraphNode&)>& distance,
                                    const std::function<bool(const GraphNode&)>& accept) const;
   void fuse(GraphNode& node, const AppleObservation& observation);
   /// Repoints (or adds) the VisibilityEdge of red node `apple` to green node `viewpoint`.
