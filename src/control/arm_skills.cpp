@@ -1786,8 +1786,11 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   // within target_clearance_m of it, which the approach may brush, is what it meets: every seal
   // lost on orchard_row (seeds 11-12 at 91d34cd) was the held apple pressed against a branch, 4 of
   // 7 while pulling back. Of the straight pull and pulls tilted 30 degrees off it (the tool kept
-  // as it is), the first whose path keeps the apple clear of the mapped wood goes first.
-  const std::vector<Eigen::Vector3d> pulls = pullDirections(-axis, centre, radius, config_.grasp.pull_back_m);
+  // as it is), the first whose path keeps the apple clear of the mapped wood and of the apples
+  // beside it (whole, as their cores are to the links) goes first.
+  std::vector<planning::ObstacleSphere> neighbours = neighbour_cores_;
+  for (planning::ObstacleSphere& n : neighbours) n.radius /= config_.grasp.neighbour_core_share;
+  const std::vector<Eigen::Vector3d> pulls = pullDirections(-axis, centre, radius, config_.grasp.pull_back_m, neighbours);
   const Eigen::Vector3d towards_shoulder = (shoulder - contact.translation()).normalized();
   // Straight joint moves first, every pull of them; a detour only when none is free: the apple
   // is no part of the arm's check here, and a detour swings it through what the arm went round
@@ -1838,8 +1841,16 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
 }
 
 std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
-                                                       double radius, double length) const {
-  // The straight pull, then 30 degrees down, sideways both ways and up from it.
+                                                       double radius, double length,
+                                                       const std::vector<planning::ObstacleSphere>& neighbours) const {
+  // 30 degrees down from the straight pull, the straight pull, then 30 degrees sideways both
+  // ways and up from it. An apple hangs below the wood that bears it: its stem's twig, too thin
+  // for the wood map, and the branch within target_clearance_m, kept out of the map. Pulled
+  // straight back towards the arm, the held apple slides under that wood; tilted down it leaves
+  // it. On orchard_row seeds 11-15 (the trees' wood, `coharvest_sim --dump-tree`), of the 75
+  // apples within 0.9 m of the Grasp arm's shoulder, the apple pulled 15 cm straight back from
+  // the shoulder's line comes into the wood for 18, tilted 30 degrees down for 8; the seals lost
+  // while pulling back (27 of 670 in that session's runs) were apples pressed against a branch.
   const Eigen::Vector3d s = straight.normalized();
   Eigen::Vector3d side = s.cross(Eigen::Vector3d::UnitZ());
   if (side.norm() < 1e-6) side = s.cross(Eigen::Vector3d::UnitX());
@@ -1847,25 +1858,40 @@ std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& st
   const Eigen::Vector3d up = side.cross(s).normalized();
   const double c = std::cos(30.0 * kPi / 180.0);
   const double n = std::sin(30.0 * kPi / 180.0);
-  std::vector<Eigen::Vector3d> directions{s, c * s - n * up, c * s + n * side, c * s - n * side, c * s + n * up};
-  if (!wood_map_ || wood_map_->map().size() == 0) return directions;
+  const Eigen::Vector3d down = c * s - n * up;
+  std::vector<Eigen::Vector3d> directions{down, s, c * s + n * side, c * s - n * side, c * s + n * up};
+  // A pull straight down already (an apple reached from above it) stays first.
+  if (!(down.z() < s.z())) std::swap(directions[0], directions[1]);
+  const bool wood = wood_map_ && wood_map_->map().size() > 0;
+  if (!wood && neighbours.empty()) return directions;
   // The apple's clearance along each: the nearest mapped wood that the segment its centre
   // follows comes closer to than the apple is now, less its radius and half a voxel. Wood the
   // pull moves away from (the branch the apple hung on, beside or above it) does not count.
-  const std::vector<Eigen::Vector3d> voxels = wood_map_->map().voxelCentres();
-  const double half_voxel = 0.5 * wood_map_->config().voxel_size_m;
+  // So do the apples beside it: the apple pulled off is no part of the arm's check here, and
+  // pulled into a neighbour it pushes that one off its stem and loses its own seal (orchard_row
+  // seed 11 at 3eae251, in both runs: the apple at (0.235, -0.418, 0.838) pulled into the one
+  // beside it, 350 N on that one's stem, both lost).
+  const std::vector<Eigen::Vector3d> voxels = wood ? wood_map_->map().voxelCentres() : std::vector<Eigen::Vector3d>{};
+  const double half_voxel = wood ? 0.5 * wood_map_->config().voxel_size_m : 0.0;
   std::vector<std::pair<double, std::size_t>> clearance;
   for (std::size_t i = 0; i < directions.size(); ++i) {
     const Eigen::Vector3d end = centre + directions[i] * length;
-    double nearest = std::numeric_limits<double>::infinity();
+    // How near the segment comes to `p`, where that is nearer than `p` is now.
+    const auto approaches = [&](const Eigen::Vector3d& p) -> std::optional<double> {
+      const double t = std::clamp((p - centre).dot(end - centre) / std::max(1e-12, (end - centre).squaredNorm()), 0.0, 1.0);
+      const double d = (p - (centre + t * (end - centre))).norm();
+      return d < (p - centre).norm() - 1e-3 ? std::optional<double>(d) : std::nullopt;
+    };
+    double gap = std::numeric_limits<double>::infinity();
     for (const Eigen::Vector3d& v : voxels) {
-      const double t = std::clamp((v - centre).dot(end - centre) / std::max(1e-12, (end - centre).squaredNorm()), 0.0, 1.0);
-      const double d = (v - (centre + t * (end - centre))).norm();
-      if (d < (v - centre).norm() - 1e-3) nearest = std::min(nearest, d);
+      if (const std::optional<double> d = approaches(v)) gap = std::min(gap, *d - radius - half_voxel);
     }
-    clearance.emplace_back(nearest - radius - half_voxel, i);
+    for (const planning::ObstacleSphere& apple : neighbours) {
+      if (const std::optional<double> d = approaches(apple.centre)) gap = std::min(gap, *d - radius - apple.radius);
+    }
+    clearance.emplace_back(gap, i);
   }
-  // Clear pulls in their order (straight first); then the rest, most clearance first.
+  // Clear pulls in their order (down first); then the rest, most clearance first.
   constexpr double kClearM = 0.01;
   std::stable_sort(clearance.begin(), clearance.end(), [&](const auto& a, const auto& b) {
     const bool a_clear = a.first >= kClearM;

@@ -176,11 +176,14 @@ class ArmSkills {
   /// `look_at`, rolled to stay nearest `reference`'s orientation.
   [[nodiscard]] static Eigen::Isometry3d lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
                                                     const Eigen::Matrix3d& reference);
-  /// The ways to pull a sealed apple (centre, radius) off its stem, `length` m: `straight` and
-  /// four 30 degrees off it, in that order, except that those keeping the apple 1 cm clear of
-  /// the wood map come before those that do not (the rest most clearance first).
+  /// The ways to pull a sealed apple (centre, radius) off its stem, `length` m: 30 degrees down
+  /// from `straight` (away from the wood the apple hangs from), `straight`, then 30 degrees to
+  /// either side and up, in that order (`straight` first where it points down more), except that
+  /// those keeping the apple 1 cm clear of the wood map and of `neighbours` (the apples beside
+  /// it, whole) come before those that do not (the rest most clearance first).
   [[nodiscard]] std::vector<Eigen::Vector3d> pullDirections(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
-                                                            double radius, double length) const;
+                                                            double radius, double length,
+                                                            const std::vector<planning::ObstacleSphere>& neighbours = {}) const;
 
  private:
   struct Motion {

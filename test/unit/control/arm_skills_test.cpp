@@ -1109,19 +1109,44 @@ TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeaves
     ASSERT_TRUE(free_rig.skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded());
     picked = free_rig.driver.joints()->position;
   }
-  // A post where the camera passes half-way along the straight joint move between the node and
-  // there: the approach goes round it, the straight way out would meet it.
+  // A post where the camera passes part-way along the straight joint move between the node and
+  // there: the approach goes round it, the straight way out would meet it. Going round it may
+  // leave the arm at another pick pose (another line, the wrist turned otherwise), whose straight
+  // way out misses the post: the first post, of a few along the way out of the picks seen, whose
+  // straight way out from the pick the arm made with it in place passes the camera through it.
   const CameraPoseModel poses(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf")), config.world_T_base);
-  ArmConfig::FixedBox post;
-  post.name = "a post";
-  post.centre = poses.worldTCamera(node + 0.5 * (picked - node)).translation();
-  post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
-  ASSERT_GT((post.centre - kAppleA).norm(), 0.1);
-  config.fixed_boxes.push_back(post);
-  Rig rig(config);
-  rig.perception.apples = {kAppleA};
-  rig.driver.seals = seals(poses);
-  ASSERT_TRUE(rig.skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded());
+  const auto camera_meets = [&](const core::JointVector6& from, const Eigen::Vector3d& centre) {
+    for (double f = 0.0; f <= 1.0; f += 0.01) {
+      // The camera's own body is ~4 cm across: within 3 cm of the 3 cm post's centre it is in it.
+      if ((poses.worldTCamera(from + f * (node - from)).translation() - centre).norm() < 0.03) return true;
+    }
+    return false;
+  };
+  std::unique_ptr<Rig> placed_rig;
+  std::vector<core::JointVector6> picks{picked};
+  for (std::size_t k = 0; k < picks.size() && k < 3 && !placed_rig; ++k) {
+    for (const double along : {0.5, 0.4, 0.6, 0.3, 0.7}) {
+      ArmConfig::FixedBox post;
+      post.name = "a post";
+      post.centre = poses.worldTCamera(picks[k] + along * (node - picks[k])).translation();
+      post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+      if ((post.centre - kAppleA).norm() < 0.1) continue;
+      ArmConfig with_post = config;
+      with_post.fixed_boxes.push_back(post);
+      auto candidate = std::make_unique<Rig>(with_post);
+      candidate->perception.apples = {kAppleA};
+      candidate->driver.seals = seals(poses);
+      if (!candidate->skills.run(ArmTask{1, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08}).succeeded()) continue;
+      const core::JointVector6 there = candidate->driver.joints()->position;
+      if (camera_meets(there, post.centre)) {
+        placed_rig = std::move(candidate);
+        break;
+      }
+      picks.push_back(there);
+    }
+  }
+  ASSERT_NE(placed_rig, nullptr) << "no post that the approach goes round and the straight way out meets";
+  Rig& rig = *placed_rig;
   const std::size_t before = rig.driver.trajectories.size();
   const SkillOutcome outcome = rig.skills.run(ArmTask{2, SkillKind::kPlace, {}, std::nullopt, 0.0});
   ASSERT_TRUE(outcome.succeeded()) << outcome.reason;

@@ -96,9 +96,45 @@ TEST(ArmSkillsWoodTest, AnApplePulledOffItsStemIsPulledAwayFromTheWoodBesideIt) 
     EXPECT_NEAR(p.norm(), 1.0, 1e-9);
     EXPECT_NEAR(std::acos(std::clamp(p.dot(along), -1.0, 1.0)), p.isApprox(along) ? 0.0 : 30.0 * kDeg, 1e-6);
   }
-  // Nothing mapped: the straight pull comes first.
+}
+
+TEST(ArmSkillsWoodTest, WithNoWoodMappedTheApplePullsOffTiltedDownAwayFromTheWoodItHangsFrom) {
+  // An apple hangs below its stem's twig, which no wood map holds: pulled straight back towards
+  // the arm it slides under that twig, tilted down it leaves it.
   WoodRig plain(false);
-  EXPECT_TRUE(plain.skills.pullDirections(along, centre, 0.04, 0.15).front().isApprox(along));
+  const Eigen::Vector3d centre(0.0, -0.3, 1.4);
+  const Eigen::Vector3d level = Eigen::Vector3d(-1.0, -0.2, 0.0).normalized();
+  const std::vector<Eigen::Vector3d> pulls = plain.skills.pullDirections(level, centre, 0.04, 0.15);
+  ASSERT_EQ(pulls.size(), 5U);
+  EXPECT_NEAR(std::acos(std::clamp(pulls[0].dot(level), -1.0, 1.0)), 30.0 * kDeg, 1e-6);
+  EXPECT_NEAR(pulls[0].z(), -std::sin(30.0 * kDeg), 1e-9) << "first pull " << pulls[0].transpose() << " is not 30 deg down";
+  EXPECT_TRUE(pulls[1].isApprox(level)) << "the straight pull is not second: " << pulls[1].transpose();
+  for (std::size_t i = 2; i < pulls.size(); ++i) EXPECT_GT(pulls[i].z(), pulls[0].z() + 0.1) << "pull " << i;
+  // Rising, the pull tilted down is still the lower one and goes first.
+  const Eigen::Vector3d rising = Eigen::Vector3d(-1.0, 0.0, 0.5).normalized();
+  EXPECT_LT(plain.skills.pullDirections(rising, centre, 0.04, 0.15).front().z(), rising.z() - 0.3);
+  // A pull straight down (an apple reached from above) is already away from the wood above it.
+  const Eigen::Vector3d downwards(0.0, 0.0, -1.0);
+  EXPECT_TRUE(plain.skills.pullDirections(downwards, centre, 0.04, 0.15).front().isApprox(downwards));
+}
+
+TEST(ArmSkillsWoodTest, AnApplePulledOffItsStemIsNotPulledIntoTheAppleBesideIt) {
+  // A neighbour (3 cm radius) hangs 9 cm from the apple (3.5 cm), 60 degrees below the level
+  // pull: pulled 30 degrees down, the apple would come within 0.045 m of its centre, inside it;
+  // pulled level, 0.078 m (1.3 cm clear).
+  WoodRig plain(false);
+  const Eigen::Vector3d centre(0.0, -0.3, 1.4);
+  const Eigen::Vector3d level = Eigen::Vector3d(-1.0, -0.2, 0.0).normalized();
+  const Eigen::Vector3d below = std::cos(60.0 * kDeg) * level - std::sin(60.0 * kDeg) * Eigen::Vector3d::UnitZ();
+  const planning::ObstacleSphere neighbour{centre + 0.09 * below, 0.03, "the apple beside it"};
+  const std::vector<Eigen::Vector3d> pulls = plain.skills.pullDirections(level, centre, 0.035, 0.15, {neighbour});
+  ASSERT_EQ(pulls.size(), 5U);
+  EXPECT_TRUE(pulls.front().isApprox(level)) << "first pull " << pulls.front().transpose();
+  EXPECT_LT(pulls.back().z(), -0.4) << "the pull 30 degrees down is not the last: " << pulls.back().transpose();
+  // Moving away from a neighbour is no reason to pass over a pull: one above the apple, touching
+  // it, leaves the pull down first.
+  const planning::ObstacleSphere above{centre + Eigen::Vector3d(0.0, 0.0, 0.065), 0.03, "the apple above it"};
+  EXPECT_LT(plain.skills.pullDirections(level, centre, 0.035, 0.15, {above}).front().z(), -0.4);
 }
 
 TEST(ArmSkillsWoodTest, WoodSeenAtAViewpointBlocksTheMoveThroughIt) {
