@@ -97,6 +97,13 @@ void RunMonitor::onClock(const m::SimClock& clock) {
   rtf_ = clock.real_time_factor();
 }
 
+int RunMonitor::reachableApplesPicked() const {
+  return static_cast<int>(std::count_if(in_bin_.begin(), in_bin_.end(), [&](std::uint64_t id) {
+    const auto apple = true_apples_.find(id);
+    return apple != true_apples_.end() && apple->second.reachable;
+  }));
+}
+
 void RunMonitor::onGroundTruth(const m::SimGroundTruth& truth) {
   const double now = seconds(truth.stamp());
   if (!sim_time_s_ || now > *sim_time_s_) sim_time_s_ = now;
@@ -237,9 +244,10 @@ std::string RunMonitor::currentStates() const {
 
 std::string RunMonitor::progressLine(double wall_s) const {
   std::string line = "sim " + (sim_time_s_ ? fixed(*sim_time_s_, 1) + " s" : std::string("(no clock yet)"));
-  line += ", rtf " + fixed(rtf_, 2) + " | picked " + std::to_string(applesPicked()) + "/" +
-          std::to_string(apples_reachable_) + " reachable (" + std::to_string(apples_total_) + " apples, " +
-          std::to_string(apples_dropped_) + " dropped)";
+  const int others = applesPicked() - reachableApplesPicked();
+  line += ", rtf " + fixed(rtf_, 2) + " | picked " + std::to_string(reachableApplesPicked()) + "/" +
+          std::to_string(apples_reachable_) + " reachable" + (others > 0 ? " +" + std::to_string(others) + " other(s)" : "") +
+          " (" + std::to_string(apples_total_) + " apples, " + std::to_string(apples_dropped_) + " dropped)";
   const std::string states = currentStates();
   if (!states.empty()) line += " | " + states;
   line += " | wall " + fixed(wall_s, 0) + " s";
@@ -253,10 +261,11 @@ nlohmann::ordered_json RunMonitor::toJson(const Meta& meta) const {
   j["apples_total"] = apples_total_;
   j["apples_reachable"] = apples_reachable_;
   j["apples_picked"] = applesPicked();
+  j["apples_picked_reachable"] = reachableApplesPicked();
   j["apples_dropped"] = apples_dropped_;
   j["false_picks"] = false_picks_;
   j["pick_rate_of_reachable"] =
-      apples_reachable_ > 0 ? nlohmann::ordered_json(static_cast<double>(applesPicked()) / apples_reachable_)
+      apples_reachable_ > 0 ? nlohmann::ordered_json(static_cast<double>(reachableApplesPicked()) / apples_reachable_)
                             : nlohmann::ordered_json(nullptr);
   j["cycle_times_s"] = cycle_times_s_;
   j["mean_cycle_s"] = cycle_times_s_.empty()
@@ -495,8 +504,9 @@ std::string runSummary(const nlohmann::ordered_json& report, const std::filesyst
   const auto rate_it = report.find("pick_rate_of_reachable");
   if (rate_it != report.end() && rate_it->is_number()) rate = " (" + fixed(100.0 * rate_it->get<double>(), 0) + " %)";
   std::string out = "run summary\n";
-  out += "  apples:     " + number(report, "apples_picked", 0) + " picked of " + number(report, "apples_reachable", 0) +
-         " reachable" + rate + ", " + number(report, "apples_total", 0) + " on the tree; " +
+  out += "  apples:     " + number(report, "apples_picked_reachable", 0) + " picked of " +
+         number(report, "apples_reachable", 0) + " reachable" + rate + ", " + number(report, "apples_picked", 0) +
+         " in the bin, " + number(report, "apples_total", 0) + " on the tree; " +
          number(report, "apples_dropped", 0) + " dropped, " + number(report, "false_picks", 0) + " false pick(s), " +
          number(report, "picks_via_search_path", 0) + " via the Search arm's path\n";
   out += "  collisions: " + number(report, "collisions", 0) + " (Search arm " + number(report, "search_collisions", 0) +

@@ -68,6 +68,9 @@ class RunMonitor {
   [[nodiscard]] int applesTotal() const { return apples_total_; }
   [[nodiscard]] int applesReachable() const { return apples_reachable_; }
   [[nodiscard]] int applesPicked() const { return static_cast<int>(in_bin_.size()); }
+  /// Of the apples in the bin, those the ground truth counts reachable: the pick rate's
+  /// numerator (the arm also picks apples the simulator's conservative check calls unreachable).
+  [[nodiscard]] int reachableApplesPicked() const;
   [[nodiscard]] int applesDropped() const { return apples_dropped_; }
   [[nodiscard]] int falsePicks() const { return false_picks_; }
   [[nodiscard]] const std::vector<double>& cycleTimes() const { return cycle_times_s_; }

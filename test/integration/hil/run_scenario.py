@@ -296,7 +296,8 @@ def scenario_orchard_row(args, run_dir, seed):
     code = launch.wait(args.wall_timeout_s + 120)
     check_no_orphans(launch)
     report = read_report(run_dir)
-    keys = ("exit_reason", "seed", "apples_total", "apples_reachable", "apples_picked", "apples_dropped",
+    keys = ("exit_reason", "seed", "apples_total", "apples_reachable", "apples_picked", "apples_picked_reachable",
+            "apples_dropped",
             "false_picks", "picks_via_search_path", "collisions", "mean_cycle_s", "sim_time_s", "wall_time_s",
             "real_time_factor", "crashes")
     print("report: " + json.dumps({k: report.get(k) for k in keys}), flush=True)
@@ -308,7 +309,8 @@ def scenario_orchard_row(args, run_dir, seed):
     check(sim_time <= args.timeout_s, f"sim time {sim_time:.1f} s over the bound {args.timeout_s:.0f} s")
     reachable = report.get("apples_reachable") or 0
     check(reachable > 0, f"apples_reachable {reachable}: the ground truth never arrived or the tree has none")
-    picked = report.get("apples_picked") or 0
+    # Reachable apples in the bin: the arm also picks some the simulator's check calls unreachable.
+    picked = report.get("apples_picked_reachable") or 0
     check(picked >= ORCHARD_ROW_MIN_PICK_RATE * reachable,
           f"{picked} of {reachable} reachable apples in the bin, under {ORCHARD_ROW_MIN_PICK_RATE:.0%}")
     check(report.get("collisions") == 0, f"{report.get('collisions')} arm collision(s)")

@@ -218,6 +218,22 @@ TEST(RunMonitor, CountsPicksCyclesDropsAndFalsePicksFromTheBus) {
   EXPECT_EQ(j["apples_picked"].get<int>(), 2);
 }
 
+TEST(RunMonitor, AnAppleTheSimCountsUnreachableIsInTheBinButNotInThePickRate) {
+  RunMonitor monitor;
+  constexpr auto kH = m::APPLE_TRUTH_STATE_HANGING;
+  constexpr auto kD = m::APPLE_TRUTH_STATE_DROPPED;
+  monitor.onFsmState(fsm(1.0, "grasp:SCANNING"));
+  monitor.onGroundTruth(truth(2.0, {{1, true, false, kH}, {2, true, false, kH}, {3, false, false, kH}}));
+  monitor.onGroundTruth(truth(9.0, {{1, true, true, kD}, {2, true, false, kH}, {3, false, true, kD}}));
+  EXPECT_EQ(monitor.applesPicked(), 2);
+  EXPECT_EQ(monitor.reachableApplesPicked(), 1);
+  const nlohmann::ordered_json j = monitor.toJson(RunMonitor::Meta{});
+  EXPECT_EQ(j["apples_picked"].get<int>(), 2);
+  EXPECT_EQ(j["apples_picked_reachable"].get<int>(), 1);
+  EXPECT_NEAR(j["pick_rate_of_reachable"].get<double>(), 0.5, 1e-9) << "1 of the 2 reachable apples, not 2 of 2";
+  EXPECT_NE(monitor.progressLine(10.0).find("picked 1/2 reachable +1 other(s)"), std::string::npos) << monitor.progressLine(10.0);
+}
+
 TEST(RunReport, TimelinePngAndHtmlAreWritten) {
   const fs::path dir = fs::temp_directory_path() / "coharvest_launch_report_test";
   fs::remove_all(dir);
@@ -441,7 +457,7 @@ TEST(RunReport, SummaryGivesTheHarvestFiguresTheEndAndWhereTheReportIs) {
   meta.exit_reason = "timeout";
   meta.crashes = {"grasp_arm: killed by signal 9 (Killed)"};
   const std::string summary = runSummary(monitor.toJson(meta), "/runs/r1");
-  EXPECT_NE(summary.find("1 picked of 2 reachable (50 %), 3 on the tree"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("1 picked of 2 reachable (50 %), 1 in the bin, 3 on the tree"), std::string::npos) << summary;
   EXPECT_NE(summary.find("collisions: 1 (Search arm 0, Grasp arm 1)"), std::string::npos) << summary;
   EXPECT_NE(summary.find("sim 40.0 s, wall 80.0 s (real-time factor 0.50)"), std::string::npos) << summary;
   EXPECT_NE(summary.find("timeout: the sim-time limit"), std::string::npos) << summary;
