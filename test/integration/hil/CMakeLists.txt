@@ -46,8 +46,11 @@ set(_hil_scenarios
 # red node. Since a064ddb the graph keeps a pinhole-placed node's camera and associates along its
 # ray by the pinhole range's uncertainty (AppleGraphConfig::pinhole_range_share), and camera_faults
 # requires B via the Search arm's path again, as paper_two_apples and the kill scenarios do. run_scenario.py also has
-# orchard_row_seed11/12, not registered: the orchard picks about half of its ~20 reachable apples,
-# not 90 % (ARCHITECTURE.md, status).
+# orchard_row_seed11/12, not registered: in session 22 (29cfb99, 686ac95) seeds 11 and 12 finished
+# within 345-430 sim s with 85-90 % of their reachable apples in the bin (`apples_picked_reachable`)
+# and no false pick, but every run has arm links touching wood (2-18 contact episodes: the gripper
+# brushing branches, the upper arm and forearm on branches no camera maps, once the trunk), and the
+# check requires none; two runs per seed do not show a 90 % that holds in CI either (ARCHITECTURE.md, status).
 foreach(_entry IN LISTS _hil_scenarios)
   string(REPLACE "|" ";" _fields "${_entry}")
   list(GET _fields 0 _name)
