@@ -1779,9 +1779,9 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     return fail("grasp: the cup did not seal within " + std::to_string(config_.grasp.grip_timeout_s) +
                 " s at " + fmt(contact.translation()) + " (apple centre " + fmt(centre) + ")");
   }
-  // Straight back along the approach first; near the edge of the reach (an apple reached by an
-  // In-Image path) that may have no IK, so shorter pulls and the pull towards the shoulder
-  // follow: the stem breaks within a few centimetres of travel.
+  // Back along the approach, tilted down first (pullDirections); near the edge of the reach (an
+  // apple reached by an In-Image path) that may have no IK, so shorter pulls and the pull towards
+  // the shoulder follow: the stem breaks within a few centimetres of travel.
   // The apple on the cup is as wide as the gripper and sweeps the tube behind it; the wood
   // within target_clearance_m of it, which the approach may brush, is what it meets: every seal
   // lost on orchard_row (seeds 11-12 at 91d34cd) was the held apple pressed against a branch, 4 of
@@ -1849,8 +1849,9 @@ std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& st
   // straight back towards the arm, the held apple slides under that wood; tilted down it leaves
   // it. On orchard_row seeds 11-15 (the trees' wood, `coharvest_sim --dump-tree`), of the 75
   // apples within 0.9 m of the Grasp arm's shoulder, the apple pulled 15 cm straight back from
-  // the shoulder's line comes into the wood for 18, tilted 30 degrees down for 8; the seals lost
-  // while pulling back (27 of 670 in that session's runs) were apples pressed against a branch.
+  // the shoulder's line comes into the wood for 18, tilted 30 degrees down for 8; of the seals lost
+  // while pulling back (27 of 670 in the 44 orchard runs kept before session 22), nearly all were
+  // apples pressed against a branch.
   const Eigen::Vector3d s = straight.normalized();
   Eigen::Vector3d side = s.cross(Eigen::Vector3d::UnitZ());
   if (side.norm() < 1e-6) side = s.cross(Eigen::Vector3d::UnitX());

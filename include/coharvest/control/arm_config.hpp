@@ -72,7 +72,7 @@ struct GraspSettings {
   double target_gate_m = 0.08;      ///< a detection farther than this from the commanded target is another apple
   double standoff_m = 0.12;         ///< pre-grasp: TCP this far from the apple surface
   double contact_offset_m = 0.003;  ///< final TCP distance from the surface (the sim seals within 12 mm)
-  double pull_back_m = 0.15;        ///< after sealing, back along the approach axis (breaks the stem)
+  double pull_back_m = 0.15;        ///< after sealing, back along the approach axis or 30 deg off it (breaks the stem)
   double retreat_m = 0.15;          ///< RETREAT: back along -tool z
   int servo_iterations = 3;         ///< re-localizations at the pre-grasp pose
   double servo_converged_m = 0.005; ///< stop servoing when the target moves less than this
