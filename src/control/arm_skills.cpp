@@ -455,6 +455,39 @@ void ArmSkills::recordWood(const PerceivedFrame& frame) {
   }
 }
 
+std::string ArmSkills::markStall(const core::JointVector6& stalled, const core::JointVector6& commanded) {
+  if (!wood_map_) return "";
+  const double voxel = config_.wood_map.voxel_m;
+  StallContact contact;
+  try {
+    contact = stallContact(model_, world_T_root_, stalled, commanded, 2.0 * config_.motion.arrival_tolerance_rad, voxel, voxel);
+  } catch (const std::invalid_argument&) {
+    return "";  // a model without six joints has no stall to read
+  }
+  std::optional<core::JointVector6> other;
+  if (other_world_T_root_) {
+    if (const std::optional<OtherArmReading> o = driver_.otherArm()) other = o->current;
+  }
+  // Kept bounded: a run that stalls often keeps its latest contacts.
+  constexpr std::size_t kFeltVoxelsKept = 20000;
+  std::size_t added = 0;
+  for (const Eigen::Vector3d& v : contact.voxels) {
+    // Not the apple approached (the cup stopped on its skin, or the stem it hangs from), which
+    // the wood map leaves clear as well; not the other arm, which may be what stopped this one
+    // and moves on.
+    if (wood_target_ && (v - *wood_target_).norm() <= config_.wood_map.target_clearance_m) continue;
+    if (other && nearArm(model_, *other_world_T_root_, *other, v, woodCarveMargin() + 0.02)) continue;
+    if (std::any_of(felt_.begin(), felt_.end(), [&](const Eigen::Vector3d& f) { return (f - v).squaredNorm() < 1e-10; })) continue;
+    if (felt_.size() >= kFeltVoxelsKept) felt_.erase(felt_.begin());
+    felt_.push_back(v);
+    ++added;
+  }
+  if (added == 0) return "";
+  std::string links;
+  for (const std::string& l : contact.links) links += (links.empty() ? "" : ", ") + l;
+  return "; " + std::to_string(added) + " voxel(s) just ahead of " + links + " marked as wood";
+}
+
 void ArmSkills::carry(const std::optional<planning::CarriedSphere>& carried) {
   carried_ = carried;
   checker_.setCarried(carried);
@@ -472,13 +505,32 @@ void ArmSkills::updateWoodObstacles() {
       wood_map_->carveBall(poses_.worldTTcp(currentJoints()) * carried_->centre, carried_->radius + woodCarveMargin());
     }
   }
+  // What the links felt is wood too, but not where the arm stands now: the planner must be able
+  // to leave the pose the arm stopped in. Those voxels go in once it has moved off them.
+  std::vector<bool> felt_in(felt_.size(), false);
+  std::size_t felt_count = 0;
+  if (wood_map_ && !felt_.empty()) {
+    const core::JointVector6 here = currentJoints();
+    for (std::size_t i = 0; i < felt_.size(); ++i) {
+      const bool near_target = wood_target_ && (felt_[i] - *wood_target_).norm() <= config_.wood_map.target_clearance_m;
+      felt_in[i] = !near_target && !nearArm(model_, world_T_root_, here, felt_[i], woodCarveMargin());
+      felt_count += felt_in[i] ? 1 : 0;
+    }
+  }
   if (wood_applied_ && !cores_changed && wood_map_->revision() == wood_applied_revision_ &&
-      wood_target_ == wood_applied_target_) {
+      wood_target_ == wood_applied_target_ && felt_in == felt_applied_) {
     return;
   }
   planning::WorldObstacles obstacles = fixedObstacles(config_);
   const std::size_t voxels = wood_map_ ? wood_map_->addTo(obstacles, wood_target_) : 0;
-  if (wood_map_) obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels)";
+  if (wood_map_) {
+    obstacles.octree_resolution_m = config_.wood_map.voxel_m;
+    for (std::size_t i = 0; i < felt_.size(); ++i) {
+      if (felt_in[i]) obstacles.occupied_points.push_back(felt_[i]);
+    }
+    obstacles.occupied_points_name = "the tree (wood map, " + std::to_string(voxels) + " voxels" +
+                                     (felt_count > 0 ? ", " + std::to_string(felt_count) + " felt by the links" : "") + ")";
+  }
   const std::size_t fixed_spheres = obstacles.spheres.size();
   obstacles.spheres.insert(obstacles.spheres.end(), neighbour_cores_.begin(), neighbour_cores_.end());
   const auto began = std::chrono::steady_clock::now();
@@ -500,11 +552,12 @@ void ArmSkills::updateWoodObstacles() {
   wood_applied_ = true;
   wood_applied_revision_ = wood_map_ ? wood_map_->revision() : 0;
   wood_applied_target_ = wood_target_;
+  felt_applied_ = felt_in;
   neighbour_applied_revision_ = neighbour_revision_;
   std::ostringstream t;
   t.precision(0);
   t << std::fixed << (timings_.empty() ? "" : "; ");
-  if (wood_map_) t << "wood map " << voxels << " voxels" << (cores > 0 ? ", " : "");
+  if (wood_map_) t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "") << (cores > 0 ? ", " : "");
   if (cores > 0) t << cores << " neighbour core(s)";
   t << " (octree " << build_ms << " ms)";
   timings_ += t.str();
@@ -615,6 +668,11 @@ constexpr double kBlockedErrorRad = 0.1;
 // Still, by the joint velocities, for this long while that far behind the trajectory: blocked.
 constexpr double kStuckVelocityRadS = 0.05;
 constexpr double kStuckForS = 0.5;
+// Past the trajectory's end, still and short of the goal by more than twice the arrival
+// tolerance for this long: pressed on something (orchard_row seed 15 at 686ac95: the forearm on
+// a branch no camera had mapped, 0.06 rad short, waited out the 5.5 s settle timeout six times;
+// the arm settles within a few tenths of a second where nothing holds it).
+constexpr double kSettledShortForS = 1.0;
 
 ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
                                      const std::string& what, const std::function<bool()>& stop_when) {
@@ -651,6 +709,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   const bool yields = duration > 0.0 && yieldsToOtherArm();
   const double deadline = start + duration + config_.motion.settle_timeout_s;
   double stuck_since = -1.0;  // sim time the arm first stood still far behind the trajectory; < 0: it has not
+  double short_since = -1.0;  // the same, at rest short of the goal after the trajectory's end
   // Far short of a goal that the plan says is free: the arm ran into something the plan did not
   // know (a branch). Stop pushing; retrying the same move meets it again, so the coordinator
   // counts this against the target, not against the arm.
@@ -659,7 +718,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     std::ostringstream s;
     s << what << ": blocked: the arm stopped " << (at.position - goal).cwiseAbs().maxCoeff()
       << " rad short of the goal after " << after_s << " s (it met something the plan did not know of)";
-    m.reason = s.str();
+    m.reason = s.str() + markStall(at.position, goal);
     m.blocked = true;
     extendTrail(at.position);
     return m;
@@ -686,6 +745,15 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
       }
     }
     if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) return blocked(*j, driver_.now() - start);
+    if (j && j->stamp_s >= start + duration) {
+      const bool at_rest = j->velocity_known && j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
+      if (at_rest && (j->position - goal).cwiseAbs().maxCoeff() > 2.0 * config_.motion.arrival_tolerance_rad) {
+        if (short_since < 0.0) short_since = j->stamp_s;
+        if (j->stamp_s - short_since >= kSettledShortForS) return blocked(*j, driver_.now() - start);
+      } else {
+        short_since = -1.0;
+      }
+    }
     if (j && yields && driver_.now() < start + duration) {
       const std::optional<OtherArmReading> other = driver_.otherArm();
       if (other && other->trajectory_start_s >= 0.0 && other->trajectory_start_s != other_seen_start_s) {

@@ -55,6 +55,36 @@ bool insideShape(const core::CollisionShape& shape, const Eigen::Isometry3d& wor
   return false;
 }
 
+/// Radius about the shape's origin that holds all of it.
+double shapeReach(const core::CollisionShape& shape) {
+  switch (shape.type) {
+    case core::CollisionShape::Type::kBox: return 0.5 * shape.size.norm();
+    case core::CollisionShape::Type::kCylinder: return std::hypot(shape.size.x(), 0.5 * shape.size.y());
+    case core::CollisionShape::Type::kSphere: return shape.size.x();
+  }
+  return 0.0;
+}
+
+/// The shape's centre and the ends of its three half-axes, in its own frame: how far it moves
+/// between two postures is near enough the farthest of these.
+std::vector<Eigen::Vector3d> shapeProbes(const core::CollisionShape& shape) {
+  Eigen::Vector3d half = Eigen::Vector3d::Zero();
+  switch (shape.type) {
+    case core::CollisionShape::Type::kBox: half = 0.5 * shape.size; break;
+    case core::CollisionShape::Type::kCylinder: half = Eigen::Vector3d(shape.size.x(), shape.size.x(), 0.5 * shape.size.y()); break;
+    case core::CollisionShape::Type::kSphere: half = Eigen::Vector3d::Constant(shape.size.x()); break;
+  }
+  std::vector<Eigen::Vector3d> probes{Eigen::Vector3d::Zero()};
+  for (int axis = 0; axis < 3; ++axis) {
+    for (const double sign : {-1.0, 1.0}) {
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      p[axis] = sign * half[axis];
+      probes.push_back(p);
+    }
+  }
+  return probes;
+}
+
 }  // namespace
 
 void WoodColourRule::validate() const {
@@ -200,13 +230,7 @@ std::size_t WoodMap::carvePostures(const core::RobotModel& model, const Eigen::I
   std::vector<LinkShape> shapes;
   for (std::size_t i = 0; i < model.links().size(); ++i) {
     for (const core::CollisionShape& shape : model.links()[i].collisions) {
-      double reach = 0.0;
-      switch (shape.type) {
-        case core::CollisionShape::Type::kBox: reach = 0.5 * shape.size.norm(); break;
-        case core::CollisionShape::Type::kCylinder: reach = std::hypot(shape.size.x(), 0.5 * shape.size.y()); break;
-        case core::CollisionShape::Type::kSphere: reach = shape.size.x(); break;
-      }
-      shapes.push_back({i, &shape, reach + margin_m});
+      shapes.push_back({i, &shape, shapeReach(shape) + margin_m});
     }
   }
   struct Placed {
@@ -264,6 +288,116 @@ std::size_t WoodMap::addTo(planning::WorldObstacles& obstacles, const std::optio
     ++added;
   }
   return added;
+}
+
+StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                          const Eigen::VectorXd& stalled, const Eigen::VectorXd& commanded, double short_rad,
+                          double voxel_m, double beyond_m) {
+  if (!(short_rad > 0.0) || !(voxel_m > 0.0) || !(beyond_m > 0.0)) {
+    std::ostringstream m;
+    m << "stallContact: short_rad = " << short_rad << ", voxel_m = " << voxel_m << ", beyond_m = " << beyond_m
+      << ": each must be > 0";
+    throw std::invalid_argument(m.str());
+  }
+  if (stalled.size() != model.dof() || commanded.size() != model.dof()) {
+    throw std::invalid_argument("stallContact: the joint vectors have " + std::to_string(stalled.size()) + " and " +
+                                std::to_string(commanded.size()) + " entries, the model " + model.name() + " has " +
+                                std::to_string(model.dof()) + " joints");
+  }
+  StallContact out;
+  const Eigen::VectorXd error = commanded - stalled;
+  if (!error.allFinite()) return out;
+  const double largest = error.cwiseAbs().maxCoeff();
+  const double threshold = std::max(short_rad, 0.25 * largest);
+  for (int j = model.dof() - 1; j >= 0; --j) {
+    if (std::abs(error[j]) > threshold) {
+      out.joint = j;
+      break;
+    }
+  }
+  if (out.joint < 0) return out;
+  // The links out.joint moves itself, not through a joint beyond it: the contact is on one of
+  // them (on a link beyond the next joint, that joint would be short of its goal too).
+  const std::vector<core::Link>& links = model.links();
+  std::vector<int> driven_by(links.size(), -1);
+  struct Selected {
+    std::size_t link;
+    const core::CollisionShape* shape;
+  };
+  std::vector<Selected> selected;
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    driven_by[i] = links[i].joint >= 0 ? links[i].joint : (links[i].parent >= 0 ? driven_by[links[i].parent] : -1);
+    if (driven_by[i] != out.joint || links[i].collisions.empty()) continue;
+    out.links.push_back(links[i].name);
+    for (const core::CollisionShape& shape : links[i].collisions) selected.push_back({i, &shape});
+  }
+  if (selected.empty()) return out;
+  const auto placedAt = [&](const Eigen::VectorXd& q) {
+    const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+    std::vector<Eigen::Isometry3d> placed;
+    placed.reserve(selected.size());
+    for (const Selected& s : selected) placed.push_back(world_T_root * poses[s.link] * s.shape->origin);
+    return placed;
+  };
+  const std::vector<Eigen::Isometry3d> at_stall = placedAt(stalled);
+  const std::vector<Eigen::Isometry3d> at_goal = placedAt(commanded);
+  double moved = 0.0;  // of the farthest-moving point of those links, stall to goal
+  for (std::size_t k = 0; k < selected.size(); ++k) {
+    for (const Eigen::Vector3d& probe : shapeProbes(*selected[k].shape)) {
+      moved = std::max(moved, (at_goal[k] * probe - at_stall[k] * probe).norm());
+    }
+  }
+  if (moved < 1e-6) return out;
+  // beyond_m farther on along the error (and as far back for where they stand), in the joints
+  // no more than 0.15 rad past it: extrapolating a joint move much farther says nothing.
+  const double extra = std::min(beyond_m / moved, 0.15 / largest);
+  const double last = 1.0 + extra;
+  const int samples = std::max(1, static_cast<int>(std::ceil(last * moved / (0.5 * voxel_m))));
+  const auto keyOf = [&](const Eigen::Vector3d& index) {
+    return (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |
+           (static_cast<std::uint64_t>(index.y() + kIndexLimit) << 21U) | static_cast<std::uint64_t>(index.z() + kIndexLimit);
+  };
+  std::unordered_map<std::uint64_t, Eigen::Vector3d> swept;
+  for (int n = 0; n <= samples; ++n) {
+    const std::vector<Eigen::Isometry3d> placed = placedAt(stalled + error * (last * n / samples));
+    for (std::size_t k = 0; k < selected.size(); ++k) {
+      const double reach = shapeReach(*selected[k].shape);
+      const Eigen::Vector3d low = ((placed[k].translation().array() - reach) / voxel_m).floor();
+      const Eigen::Vector3d high = ((placed[k].translation().array() + reach) / voxel_m).floor();
+      if (!low.allFinite() || !high.allFinite() || low.cwiseAbs().maxCoeff() >= kIndexLimit ||
+          high.cwiseAbs().maxCoeff() >= kIndexLimit) {
+        continue;
+      }
+      for (double x = low.x(); x <= high.x(); ++x) {
+        for (double y = low.y(); y <= high.y(); ++y) {
+          for (double z = low.z(); z <= high.z(); ++z) {
+            const Eigen::Vector3d index(x, y, z);
+            const Eigen::Vector3d centre = (index.array() + 0.5) * voxel_m;
+            if (insideShape(*selected[k].shape, placed[k], centre, 0.0)) swept.emplace(keyOf(index), centre);
+          }
+        }
+      }
+    }
+  }
+  const std::vector<Eigen::Isometry3d> behind = placedAt(stalled - error * extra);
+  for (const auto& [key, centre] : swept) {
+    bool trailing = false;
+    for (std::size_t k = 0; k < selected.size() && !trailing; ++k) trailing = insideShape(*selected[k].shape, behind[k], centre, 0.0);
+    if (!trailing) out.voxels.push_back(centre);
+  }
+  return out;
+}
+
+bool nearArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
+             const Eigen::Vector3d& p, double margin_m) {
+  const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
+  for (std::size_t i = 0; i < model.links().size(); ++i) {
+    for (const core::CollisionShape& shape : model.links()[i].collisions) {
+      const Eigen::Isometry3d placed = world_T_root * poses[i] * shape.origin;
+      if ((p - placed.translation()).norm() <= shapeReach(shape) + margin_m && insideShape(shape, placed, p, margin_m)) return true;
+    }
+  }
+  return false;
 }
 
 cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule) {

@@ -170,6 +170,10 @@ class ArmSkills {
   [[nodiscard]] const CameraPoseModel& poses() const { return poses_; }
   /// The tree's wood seen so far (ArmConfig::wood_map); null when the map is off.
   [[nodiscard]] const WoodMap* woodMap() const { return wood_map_ ? &*wood_map_ : nullptr; }
+  /// Voxel centres (world) that the links felt as wood where no camera saw any: what lay just
+  /// ahead of them where a move stopped short (stallContact). Obstacles of every later plan
+  /// with the wood map, except where the arm stands. Empty when the wood map is off.
+  [[nodiscard]] const std::vector<Eigen::Vector3d>& feltWood() const { return felt_; }
   /// The camera's mount: camera_color_optical_frame in the tcp frame (from the URDF).
   [[nodiscard]] const Eigen::Isometry3d& tcpTCamera() const { return tcp_T_camera_; }
   /// TCP pose at `position` whose z (the cup axis, the camera's view direction) points at
@@ -316,6 +320,10 @@ class ArmSkills {
   /// cores of the apples beside it when any of these changed since the last plan, after
   /// carving out the arm where it stands.
   void updateWoodObstacles();
+  /// Adds what the links that stopped short of `commanded` at `stalled` met to feltWood();
+  /// returns the note for the move's reason ("; N voxel(s) ahead of LINK marked as wood"), empty
+  /// when nothing was added.
+  std::string markStall(const core::JointVector6& stalled, const core::JointVector6& commanded);
   /// Holds `carried` as part of the arm, for the checker and the map carving (nullopt: nothing).
   void carry(const std::optional<planning::CarriedSphere>& carried);
   /// The apples `frame` placed by depth, but the target (`target`, nullptr when hidden): each
@@ -414,6 +422,8 @@ class ArmSkills {
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;
+  std::vector<Eigen::Vector3d> felt_;  ///< feltWood()
+  std::vector<bool> felt_applied_;     ///< which of felt_ the checker's obstacles hold
   double plan_s_ = -1.0;  ///< wall time of the last plan, for the motion's timing entry; < 0: none
 };
 

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -122,6 +123,33 @@ class WoodMap {
   planning::OccupancyMap map_;
   std::uint64_t revision_ = 0;
 };
+
+/// What stopped a move that the plan called free, as far as the joints tell: the arm stands
+/// still at `stalled`, short of `commanded`. A contact on a link resists only the joints inboard
+/// of it, so the joints beyond it reach their goals: the most distal joint still more than
+/// `short_rad` (and more than a quarter of the largest error) short of its goal moves the links
+/// that met it. (A push along a joint's axis leaves that joint unloaded: the cup pressed
+/// head-on reads as a stop at wrist_2, and only wrist_2_link is marked then; near the apple
+/// approached the callers drop the marks anyway.) No camera shows what stopped them when it is
+/// behind the links: the wrist camera looks ahead of the cup, past the upper arm and forearm.
+struct StallContact {
+  int joint = -1;                  ///< the most distal joint short of its goal; -1: none is
+  std::vector<std::string> links;  ///< the links that joint moves (with those fixed to them)
+  /// Centres, on a grid of the given voxel size, of what those links would have filled going on
+  /// from `stalled` to `commanded` and `beyond_m` past it, with the leading `beyond_m` of where
+  /// they stand: where the thing that stopped them is, or springs back to (a bent branch).
+  std::vector<Eigen::Vector3d> voxels;
+};
+
+/// Throws std::invalid_argument unless short_rad, voxel_m and beyond_m are > 0 and the joint
+/// vectors have the model's size.
+[[nodiscard]] StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
+                                        const Eigen::VectorXd& stalled, const Eigen::VectorXd& commanded,
+                                        double short_rad, double voxel_m, double beyond_m);
+
+/// Whether `p` (world) lies within `margin_m` of any collision shape of the arm at `q`.
+[[nodiscard]] bool nearArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
+                           const Eigen::Vector3d& p, double margin_m);
 
 /// The 8-bit mask (255 = wood colour) of a CV_8UC3 image under `rule`: for tools and tests.
 [[nodiscard]] cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule);

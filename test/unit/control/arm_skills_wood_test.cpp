@@ -158,6 +158,43 @@ TEST(ArmSkillsWoodTest, WithoutTheMapTheSameMoveIsPlanned) {
   EXPECT_TRUE(through.succeeded()) << through.reason;
 }
 
+TEST(ArmSkillsWoodTest, WoodTheForearmStoppedOnUnseenIsMarkedAndTheSameMoveIsNotSentAgain) {
+  ArmConfig config = graspConfig(true);
+  core::JointVector6 viewpoint = config.initial_q;
+  viewpoint[2] += 0.25;
+  config.scan_viewpoints = {config.initial_q, viewpoint};
+  WoodRig rig(config, 300, 640);  // frames without depth: no camera maps any wood
+  // A branch behind the links: the elbow gets no nearer its goal than 0.06 rad, the rest of the
+  // arm is where the trajectory has it.
+  const double branch = viewpoint[2] - 0.06;
+  rig.driver.blocks = [&](const core::JointVector6& q) { return q[2] > branch; };
+  const SkillOutcome first = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});
+  const std::size_t blocked = first.reason.find("blocked: the arm stopped");
+  ASSERT_NE(blocked, std::string::npos) << first.reason;
+  EXPECT_NE(first.reason.find("just ahead of forearm_link marked as wood"), std::string::npos) << first.reason;
+  ASSERT_NE(rig.skills.woodMap(), nullptr);
+  EXPECT_EQ(rig.skills.woodMap()->size(), 0U);
+  EXPECT_GT(rig.skills.feltWood().size(), 10U);
+  // It stopped pushing about a second after the trajectory ended, not after the settle timeout.
+  const std::size_t after = first.reason.find(" after ", blocked);
+  ASSERT_NE(after, std::string::npos) << first.reason;
+  const planning::JointTrajectory& sent_first = rig.driver.trajectories.back();
+  EXPECT_LT(std::stod(first.reason.substr(after + 7)), sent_first.duration() + 0.5 * rig.config.motion.settle_timeout_s)
+      << first.reason;
+  // From the start again, the same viewpoint: its goal puts the forearm into what it felt, so
+  // no trajectory to it is sent.
+  rig.driver.blocks = nullptr;
+  rig.driver.holdPosition(rig.config.initial_q);
+  rig.driver.waitFor(0.1);
+  const std::size_t sent = rig.driver.trajectories.size();
+  const SkillOutcome again = rig.skills.run(ArmTask{2, SkillKind::kScan, {}, std::nullopt, 0.0});
+  EXPECT_NE(again.reason.find("felt by the links"), std::string::npos) << again.reason;
+  for (std::size_t i = sent; i < rig.driver.trajectories.size(); ++i) {
+    const planning::JointTrajectory& t = rig.driver.trajectories[i];
+    EXPECT_GT((t.sample(t.duration()).position - viewpoint).cwiseAbs().maxCoeff(), 0.03) << again.reason;
+  }
+}
+
 /// A Grasp arm that scanned from its start pose, backed off 0.15 m along the tool and moved
 /// back in: its trail leads out, as from an apple in the canopy. `post`: a fixed box in the way.
 struct InAndOutRig {

@@ -1,6 +1,9 @@
 #include "coharvest/control/wood_map.hpp"
 
+#include <algorithm>
 #include <functional>
+#include <string>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -305,6 +308,82 @@ TEST(WoodMap, BadInputIsRefusedNamingIt) {
   const cv::Mat small(10, 10, CV_8UC3);
   EXPECT_THAT([&] { (void)map.insertFrame(small, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {}); },
               ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("must be CV_8UC3 and CV_16UC1")));
+}
+
+TEST(StallContact, TheLinksTheMostDistalShortJointMovesMarkWhatLiesJustAheadOfThem) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+  world_T_root.translation() = Eigen::Vector3d(-0.6, -0.36, 1.0);
+  Eigen::VectorXd stalled(6), commanded(6);
+  stalled << 0.3, -1.2, 1.4, -1.6, -1.57, 0.0;
+  // The elbow 0.06 rad short and the shoulder a little: the forearm met something; the wrist
+  // joints reached their goals, so nothing holds a link beyond it.
+  commanded = stalled;
+  commanded[1] -= 0.03;
+  commanded[2] += 0.06;
+  constexpr double kVoxel = 0.02;
+  const StallContact c = stallContact(model, world_T_root, stalled, commanded, 0.04, kVoxel, kVoxel);
+  EXPECT_EQ(c.joint, 2);
+  EXPECT_EQ(c.links, std::vector<std::string>{"forearm_link"});
+  ASSERT_GT(c.voxels.size(), 10U);
+  const int forearm = model.linkIndex("forearm_link");
+  const Eigen::Vector3d elbow = world_T_root * model.linkPoses(stalled)[forearm].translation();
+  // Every voxel is one the forearm passes through from where it stopped to a little past its
+  // goal, and they lie on the side it was going to.
+  const Eigen::VectorXd error = commanded - stalled;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& v : c.voxels) {
+    bool swept = false;
+    for (int n = 0; n <= 40 && !swept; ++n) swept = nearArm(model, world_T_root, stalled + error * (2.0 * n / 40), v, 0.5 * kVoxel);
+    EXPECT_TRUE(swept) << v.transpose();
+    mean += v / static_cast<double>(c.voxels.size());
+  }
+  const Eigen::Vector3d tip_from = world_T_root * model.linkPoses(stalled)[model.linkIndex("wrist_1_link")].translation();
+  const Eigen::Vector3d tip_to = world_T_root * model.linkPoses(commanded)[model.linkIndex("wrist_1_link")].translation();
+  ASSERT_GT((tip_to - tip_from).norm(), 0.01);
+  EXPECT_GT((mean - 0.5 * (elbow + tip_from)).dot((tip_to - tip_from).normalized()), 0.0);
+  // Most of them lie outside the arm where it stands: what the forearm had not reached yet.
+  const auto outside_now = static_cast<std::size_t>(std::count_if(c.voxels.begin(), c.voxels.end(), [&](const Eigen::Vector3d& v) {
+    return !nearArm(model, world_T_root, stalled, v, 0.0);
+  }));
+  EXPECT_GT(outside_now, c.voxels.size() / 3);
+}
+
+TEST(StallContact, AStopAtTheWristMarksAheadOfTheCupAndNoStopMarksNothing) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+  Eigen::VectorXd stalled(6);
+  stalled << 0.3, -1.2, 1.4, -1.6, -1.57, 0.0;
+  Eigen::VectorXd wrist = stalled;
+  wrist[5] += 0.3;
+  wrist[0] += 0.01;  // within the short tolerance: reached
+  const StallContact at_wrist = stallContact(model, world_T_root, stalled, wrist, 0.04, 0.02, 0.02);
+  EXPECT_EQ(at_wrist.joint, 5);
+  EXPECT_NE(std::find(at_wrist.links.begin(), at_wrist.links.end(), "gripper_link"), at_wrist.links.end());
+  EXPECT_EQ(std::find(at_wrist.links.begin(), at_wrist.links.end(), "forearm_link"), at_wrist.links.end());
+  EXPECT_FALSE(at_wrist.voxels.empty());
+  Eigen::VectorXd close = stalled;
+  close[2] += 0.03;  // within 0.04 of the goal: it arrived, as far as a stall goes
+  const StallContact none = stallContact(model, world_T_root, stalled, close, 0.04, 0.02, 0.02);
+  EXPECT_EQ(none.joint, -1);
+  EXPECT_TRUE(none.links.empty());
+  EXPECT_TRUE(none.voxels.empty());
+  EXPECT_THAT([&] { (void)stallContact(model, world_T_root, stalled, wrist, 0.04, 0.0, 0.02); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("voxel_m = 0")));
+  EXPECT_THAT([&] { (void)stallContact(model, world_T_root, stalled, Eigen::VectorXd::Zero(5), 0.04, 0.02, 0.02); },
+              ::testing::ThrowsMessage<std::invalid_argument>(HasSubstr("6 joints")));
+}
+
+TEST(StallContact, NearArmIsTrueOnTheLinksAndFalseAwayFromThem) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  Eigen::Isometry3d world_T_root = Eigen::Isometry3d::Identity();
+  world_T_root.translation() = Eigen::Vector3d(1.0, 2.0, 0.5);
+  const Eigen::VectorXd q = Eigen::VectorXd::Zero(6);
+  const Eigen::Vector3d on_forearm = world_T_root * model.linkPoses(q)[model.linkIndex("forearm_link")].translation();
+  EXPECT_TRUE(nearArm(model, world_T_root, q, on_forearm, 0.0));
+  const Eigen::Vector3d above = on_forearm + Eigen::Vector3d(0.0, 0.0, 0.5);
+  EXPECT_FALSE(nearArm(model, world_T_root, q, above, 0.05));
+  EXPECT_TRUE(nearArm(model, world_T_root, q, above, 0.5));
 }
 
 TEST(SkyColour, SkyWithoutDepthReadsFarAndNothingElseMoves) {
