@@ -460,9 +460,16 @@ std::string ArmSkills::markStall(const core::JointVector6& stalled, const core::
   const double voxel = config_.wood_map.voxel_m;
   StallContact contact;
   try {
-    contact = stallContact(model_, world_T_root_, stalled, commanded, 2.0 * config_.motion.arrival_tolerance_rad, voxel, voxel);
+    contact = stallContact(model_, world_T_root_, stalled, commanded, config_.motion.arrival_tolerance_rad, voxel, voxel);
   } catch (const std::invalid_argument&) {
     return "";  // a model without six joints has no stall to read
+  }
+  // One contact is a branch or a twig across a link: a few hundred voxels at most. Far more is
+  // a stall the joints do not tell clearly (the whole arm held mid-move), and marking it would
+  // wall off the arm's own way out.
+  constexpr std::size_t kMostVoxelsPerStop = 1500;
+  if (contact.voxels.size() > kMostVoxelsPerStop) {
+    return "; not marked as wood: the " + std::to_string(contact.voxels.size()) + " voxel(s) ahead of the links that stopped are more than one contact";
   }
   std::optional<core::JointVector6> other;
   if (other_world_T_root_) {
@@ -668,10 +675,11 @@ constexpr double kBlockedErrorRad = 0.1;
 // Still, by the joint velocities, for this long while that far behind the trajectory: blocked.
 constexpr double kStuckVelocityRadS = 0.05;
 constexpr double kStuckForS = 0.5;
-// Past the trajectory's end, still and short of the goal by more than twice the arrival
-// tolerance for this long: pressed on something (orchard_row seed 15 at 686ac95: the forearm on
-// a branch no camera had mapped, 0.06 rad short, waited out the 5.5 s settle timeout six times;
-// the arm settles within a few tenths of a second where nothing holds it).
+// Past the trajectory's end, at rest and short of the goal by more than the arrival tolerance
+// for this long: pressed on something (orchard_row seed 15 at 686ac95: the forearm on a branch
+// no camera had mapped, 0.06 rad short, waited out the 5.5 s settle timeout six times, and at
+// 3496b14 the cup on a twig 0.03 rad short; the arm settles within a few tenths of a second
+// where nothing holds it).
 constexpr double kSettledShortForS = 1.0;
 
 ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const core::JointVector6& goal,
@@ -713,12 +721,14 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
   // Far short of a goal that the plan says is free: the arm ran into something the plan did not
   // know (a branch). Stop pushing; retrying the same move meets it again, so the coordinator
   // counts this against the target, not against the arm.
-  const auto blocked = [&](const JointReading& at, double after_s) {
+  // `pushed_to`: where the trajectory has the arm as it stands (its goal once it is over): the
+  // joints short of it are the ones the contact loads.
+  const auto blocked = [&](const JointReading& at, double after_s, const core::JointVector6& pushed_to) {
     driver_.holdPosition(at.position);
     std::ostringstream s;
     s << what << ": blocked: the arm stopped " << (at.position - goal).cwiseAbs().maxCoeff()
       << " rad short of the goal after " << after_s << " s (it met something the plan did not know of)";
-    m.reason = s.str() + markStall(at.position, goal);
+    m.reason = s.str() + markStall(at.position, pushed_to);
     m.blocked = true;
     extendTrail(at.position);
     return m;
@@ -744,12 +754,14 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
         stuck_since = -1.0;
       }
     }
-    if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) return blocked(*j, driver_.now() - start);
+    if (j && stuck_since >= 0.0 && j->stamp_s - stuck_since >= kStuckForS) {
+      return blocked(*j, driver_.now() - start, move.trajectory.sample(std::max(0.0, j->stamp_s - start)).position);
+    }
     if (j && j->stamp_s >= start + duration) {
       const bool at_rest = j->velocity_known && j->velocity.cwiseAbs().maxCoeff() <= config_.motion.rest_velocity_rad_s;
-      if (at_rest && (j->position - goal).cwiseAbs().maxCoeff() > 2.0 * config_.motion.arrival_tolerance_rad) {
+      if (at_rest && (j->position - goal).cwiseAbs().maxCoeff() > config_.motion.arrival_tolerance_rad) {
         if (short_since < 0.0) short_since = j->stamp_s;
-        if (j->stamp_s - short_since >= kSettledShortForS) return blocked(*j, driver_.now() - start);
+        if (j->stamp_s - short_since >= kSettledShortForS) return blocked(*j, driver_.now() - start, goal);
       } else {
         short_since = -1.0;
       }
@@ -811,7 +823,7 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
     }
     if (driver_.now() >= deadline) {
       const double error = j ? (j->position - goal).cwiseAbs().maxCoeff() : std::numeric_limits<double>::infinity();
-      if (j && error > kBlockedErrorRad) return blocked(*j, duration + config_.motion.settle_timeout_s);
+      if (j && error > kBlockedErrorRad) return blocked(*j, duration + config_.motion.settle_timeout_s, goal);
       std::ostringstream s;
       s << what << ": the arm did not reach the goal within " << duration + config_.motion.settle_timeout_s
         << " s (largest joint error " << error << " rad)";

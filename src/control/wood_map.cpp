@@ -348,10 +348,12 @@ StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d
     }
   }
   if (moved < 1e-6) return out;
-  // beyond_m farther on along the error (and as far back for where they stand), in the joints
-  // no more than 0.15 rad past it: extrapolating a joint move much farther says nothing.
+  // On to beyond_m past the goal, but no farther than 2 beyond_m from where they stand (a move
+  // stopped early has most of its way still ahead, and what stopped it is at its start), and
+  // beyond_m back for where they stand; in the joints no more than 0.15 rad past the goal:
+  // extrapolating a joint move much farther says nothing.
   const double extra = std::min(beyond_m / moved, 0.15 / largest);
-  const double last = 1.0 + extra;
+  const double last = std::min(1.0 + extra, 2.0 * beyond_m / moved);
   const int samples = std::max(1, static_cast<int>(std::ceil(last * moved / (0.5 * voxel_m))));
   const auto keyOf = [&](const Eigen::Vector3d& index) {
     return (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |

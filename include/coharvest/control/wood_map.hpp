@@ -136,8 +136,9 @@ struct StallContact {
   int joint = -1;                  ///< the most distal joint short of its goal; -1: none is
   std::vector<std::string> links;  ///< the links that joint moves (with those fixed to them)
   /// Centres, on a grid of the given voxel size, of what those links would have filled going on
-  /// from `stalled` to `commanded` and `beyond_m` past it, with the leading `beyond_m` of where
-  /// they stand: where the thing that stopped them is, or springs back to (a bent branch).
+  /// from `stalled` towards `commanded`, to `beyond_m` past it but no more than 2 `beyond_m` on,
+  /// with the leading `beyond_m` of where they stand: where the thing that stopped them is, or
+  /// springs back to (a bent branch).
   std::vector<Eigen::Vector3d> voxels;
 };
 

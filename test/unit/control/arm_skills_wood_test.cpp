@@ -164,9 +164,10 @@ TEST(ArmSkillsWoodTest, WoodTheForearmStoppedOnUnseenIsMarkedAndTheSameMoveIsNot
   viewpoint[2] += 0.25;
   config.scan_viewpoints = {config.initial_q, viewpoint};
   WoodRig rig(config, 300, 640);  // frames without depth: no camera maps any wood
-  // A branch behind the links: the elbow gets no nearer its goal than 0.06 rad, the rest of the
-  // arm is where the trajectory has it.
-  const double branch = viewpoint[2] - 0.06;
+  // A branch behind the links: the elbow gets no nearer its goal than 0.035 rad (less than
+  // twice the arrival tolerance, as the sim's bending branches hold it), the rest of the arm is
+  // where the trajectory has it.
+  const double branch = viewpoint[2] - 0.035;
   rig.driver.blocks = [&](const core::JointVector6& q) { return q[2] > branch; };
   const SkillOutcome first = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});
   const std::size_t blocked = first.reason.find("blocked: the arm stopped");

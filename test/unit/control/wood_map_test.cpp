@@ -347,6 +347,13 @@ TEST(StallContact, TheLinksTheMostDistalShortJointMovesMarkWhatLiesJustAheadOfTh
     return !nearArm(model, world_T_root, stalled, v, 0.0);
   }));
   EXPECT_GT(outside_now, c.voxels.size() / 3);
+  // Stopped at the start of a long move: what stopped it is there, not along the rest of the way.
+  Eigen::VectorXd far = stalled;
+  far[2] += 1.0;
+  const StallContact early = stallContact(model, world_T_root, stalled, far, 0.04, kVoxel, kVoxel);
+  EXPECT_EQ(early.joint, 2);
+  ASSERT_FALSE(early.voxels.empty());
+  for (const Eigen::Vector3d& v : early.voxels) EXPECT_TRUE(nearArm(model, world_T_root, stalled, v, 2.0 * kVoxel + kVoxel)) << v.transpose();
 }
 
 TEST(StallContact, AStopAtTheWristMarksAheadOfTheCupAndNoStopMarksNothing) {
