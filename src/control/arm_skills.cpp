@@ -455,8 +455,18 @@ void ArmSkills::recordWood(const PerceivedFrame& frame) {
   }
 }
 
+// A joint this far from its goal when the move should long be over was stopped by contact; a
+// tracking or settling problem leaves errors of the order of arrival_tolerance_rad.
+constexpr double kBlockedErrorRad = 0.1;
+
 std::string ArmSkills::markStall(const core::JointVector6& stalled, const core::JointVector6& commanded) {
   if (!wood_map_) return "";
+  // Only a stop near the goal, after the trajectory ended, tells which way the links pushed: the
+  // joints' error then points from where they stand to where they were going. Held far behind a
+  // trajectory that bends (an RRT path), the error points at a place the links were never headed
+  // for (orchard_row seed 14 at 6c09f3d: the forearm held 1.4 rad short, 815 voxels marked on
+  // its way back out, and the retreat along that way was refused).
+  if ((commanded - stalled).cwiseAbs().maxCoeff() > kBlockedErrorRad) return "";
   const double voxel = config_.wood_map.voxel_m;
   StallContact contact;
   try {
@@ -669,9 +679,6 @@ SkillOutcome ArmSkills::aborted(std::string reason) {
   return o;
 }
 
-// A joint this far from its goal when the move should long be over was stopped by contact; a
-// tracking or settling problem leaves errors of the order of arrival_tolerance_rad.
-constexpr double kBlockedErrorRad = 0.1;
 // Still, by the joint velocities, for this long while that far behind the trajectory: blocked.
 constexpr double kStuckVelocityRadS = 0.05;
 constexpr double kStuckForS = 0.5;

@@ -196,6 +196,22 @@ TEST(ArmSkillsWoodTest, WoodTheForearmStoppedOnUnseenIsMarkedAndTheSameMoveIsNot
   }
 }
 
+TEST(ArmSkillsWoodTest, AnArmHeldFarBehindItsTrajectoryIsBlockedButMarksNoWood) {
+  ArmConfig config = graspConfig(true);
+  core::JointVector6 viewpoint = config.initial_q;
+  viewpoint[2] += 0.5;
+  config.scan_viewpoints = {config.initial_q, viewpoint};
+  WoodRig rig(config, 300, 640);
+  // Held a fifth of the way: where the trajectory has the arm when it gives up is far from where
+  // it stands, and that error says little about which way the links were pushing.
+  const double branch = config.initial_q[2] + 0.1;
+  rig.driver.blocks = [&](const core::JointVector6& q) { return q[2] > branch; };
+  const SkillOutcome scan = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});
+  EXPECT_NE(scan.reason.find("blocked: the arm stopped"), std::string::npos) << scan.reason;
+  EXPECT_EQ(scan.reason.find("marked as wood"), std::string::npos) << scan.reason;
+  EXPECT_TRUE(rig.skills.feltWood().empty());
+}
+
 /// A Grasp arm that scanned from its start pose, backed off 0.15 m along the tool and moved
 /// back in: its trail leads out, as from an apple in the canopy. `post`: a fixed box in the way.
 struct InAndOutRig {
