@@ -481,9 +481,9 @@ std::string ArmSkills::markStall(const core::JointVector6& stalled, const core::
   if (contact.voxels.size() > kMostVoxelsPerStop) {
     return "; not marked as wood: the " + std::to_string(contact.voxels.size()) + " voxel(s) ahead of the links that stopped are more than one contact";
   }
-  std::optional<core::JointVector6> other;
+  std::optional<ArmVolume> other;
   if (other_world_T_root_) {
-    if (const std::optional<OtherArmReading> o = driver_.otherArm()) other = o->current;
+    if (const std::optional<OtherArmReading> o = driver_.otherArm()) other.emplace(model_, *other_world_T_root_, o->current);
   }
   // Kept bounded: a run that stalls often keeps its latest contacts.
   constexpr std::size_t kFeltVoxelsKept = 20000;
@@ -493,7 +493,7 @@ std::string ArmSkills::markStall(const core::JointVector6& stalled, const core::
     // the wood map leaves clear as well; not the other arm, which may be what stopped this one
     // and moves on.
     if (wood_target_ && (v - *wood_target_).norm() <= config_.wood_map.target_clearance_m) continue;
-    if (other && nearArm(model_, *other_world_T_root_, *other, v, woodCarveMargin() + 0.02)) continue;
+    if (other && other->contains(v, woodCarveMargin() + 0.02)) continue;
     if (std::any_of(felt_.begin(), felt_.end(), [&](const Eigen::Vector3d& f) { return (f - v).squaredNorm() < 1e-10; })) continue;
     if (felt_.size() >= kFeltVoxelsKept) felt_.erase(felt_.begin());
     felt_.push_back(v);
@@ -527,10 +527,10 @@ void ArmSkills::updateWoodObstacles() {
   std::vector<bool> felt_in(felt_.size(), false);
   std::size_t felt_count = 0;
   if (wood_map_ && !felt_.empty()) {
-    const core::JointVector6 here = currentJoints();
+    const ArmVolume here(model_, world_T_root_, currentJoints());
     for (std::size_t i = 0; i < felt_.size(); ++i) {
       const bool near_target = wood_target_ && (felt_[i] - *wood_target_).norm() <= config_.wood_map.target_clearance_m;
-      felt_in[i] = !near_target && !nearArm(model_, world_T_root_, here, felt_[i], woodCarveMargin());
+      felt_in[i] = !near_target && !here.contains(felt_[i], woodCarveMargin());
       felt_count += felt_in[i] ? 1 : 0;
     }
   }

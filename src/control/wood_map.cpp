@@ -55,6 +55,12 @@ bool insideShape(const core::CollisionShape& shape, const Eigen::Isometry3d& wor
   return false;
 }
 
+/// The key of the voxel with integer `index` (each axis within +-kIndexLimit).
+std::uint64_t voxelKey(const Eigen::Vector3d& index) {
+  return (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |
+         (static_cast<std::uint64_t>(index.y() + kIndexLimit) << 21U) | static_cast<std::uint64_t>(index.z() + kIndexLimit);
+}
+
 /// Radius about the shape's origin that holds all of it.
 double shapeReach(const core::CollisionShape& shape) {
   switch (shape.type) {
@@ -181,10 +187,7 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
           world_T_camera * Eigen::Vector3d((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
       const Eigen::Vector3d index = (world / config_.voxel_size_m).array().floor();
       if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit) continue;
-      const std::uint64_t key = (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |
-                                (static_cast<std::uint64_t>(index.y() + kIndexLimit) << 21U) |
-                                static_cast<std::uint64_t>(index.z() + kIndexLimit);
-      ++hits[key];
+      ++hits[voxelKey(index)];
     }
   }
   for (const auto& [key, count] : hits) {
@@ -355,10 +358,6 @@ StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d
   const double extra = std::min(beyond_m / moved, 0.15 / largest);
   const double last = std::min(1.0 + extra, 2.0 * beyond_m / moved);
   const int samples = std::max(1, static_cast<int>(std::ceil(last * moved / (0.5 * voxel_m))));
-  const auto keyOf = [&](const Eigen::Vector3d& index) {
-    return (static_cast<std::uint64_t>(index.x() + kIndexLimit) << 42U) |
-           (static_cast<std::uint64_t>(index.y() + kIndexLimit) << 21U) | static_cast<std::uint64_t>(index.z() + kIndexLimit);
-  };
   std::unordered_map<std::uint64_t, Eigen::Vector3d> swept;
   for (int n = 0; n <= samples; ++n) {
     const std::vector<Eigen::Isometry3d> placed = placedAt(stalled + error * (last * n / samples));
@@ -375,7 +374,7 @@ StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d
           for (double z = low.z(); z <= high.z(); ++z) {
             const Eigen::Vector3d index(x, y, z);
             const Eigen::Vector3d centre = (index.array() + 0.5) * voxel_m;
-            if (insideShape(*selected[k].shape, placed[k], centre, 0.0)) swept.emplace(keyOf(index), centre);
+            if (insideShape(*selected[k].shape, placed[k], centre, 0.0)) swept.emplace(voxelKey(index), centre);
           }
         }
       }
@@ -390,16 +389,24 @@ StallContact stallContact(const core::RobotModel& model, const Eigen::Isometry3d
   return out;
 }
 
-bool nearArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
-             const Eigen::Vector3d& p, double margin_m) {
+ArmVolume::ArmVolume(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q) {
   const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
   for (std::size_t i = 0; i < model.links().size(); ++i) {
     for (const core::CollisionShape& shape : model.links()[i].collisions) {
-      const Eigen::Isometry3d placed = world_T_root * poses[i] * shape.origin;
-      if ((p - placed.translation()).norm() <= shapeReach(shape) + margin_m && insideShape(shape, placed, p, margin_m)) return true;
+      placed_.push_back({&shape, world_T_root * poses[i] * shape.origin, shapeReach(shape)});
     }
   }
-  return false;
+}
+
+bool ArmVolume::contains(const Eigen::Vector3d& p, double margin_m) const {
+  return std::any_of(placed_.begin(), placed_.end(), [&](const Placed& s) {
+    return (p - s.world_T_shape.translation()).norm() <= s.reach + margin_m && insideShape(*s.shape, s.world_T_shape, p, margin_m);
+  });
+}
+
+bool nearArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
+             const Eigen::Vector3d& p, double margin_m) {
+  return ArmVolume(model, world_T_root, q).contains(p, margin_m);
 }
 
 cv::Mat woodColourMask(const cv::Mat& bgr, const WoodColourRule& rule) {

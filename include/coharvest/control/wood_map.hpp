@@ -148,7 +148,25 @@ struct StallContact {
                                         const Eigen::VectorXd& stalled, const Eigen::VectorXd& commanded,
                                         double short_rad, double voxel_m, double beyond_m);
 
-/// Whether `p` (world) lies within `margin_m` of any collision shape of the arm at `q`.
+/// The arm's collision shapes placed at one posture (the model must outlive it): for testing
+/// many points against the same posture.
+class ArmVolume {
+ public:
+  ArmVolume(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q);
+  /// Whether `p` (world) lies within `margin_m` of any of the shapes.
+  [[nodiscard]] bool contains(const Eigen::Vector3d& p, double margin_m) const;
+
+ private:
+  struct Placed {
+    const core::CollisionShape* shape;
+    Eigen::Isometry3d world_T_shape;
+    double reach;  ///< bounding radius about the shape's origin
+  };
+  std::vector<Placed> placed_;
+};
+
+/// Whether `p` (world) lies within `margin_m` of any collision shape of the arm at `q`: one
+/// point, ArmVolume for many.
 [[nodiscard]] bool nearArm(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root, const Eigen::VectorXd& q,
                            const Eigen::Vector3d& p, double margin_m);
 
