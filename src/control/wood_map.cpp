@@ -225,33 +225,11 @@ std::size_t WoodMap::carveSweep(const core::RobotModel& model, const Eigen::Isom
 std::size_t WoodMap::carvePostures(const core::RobotModel& model, const Eigen::Isometry3d& world_T_root,
                                    const std::vector<Eigen::VectorXd>& postures, double margin_m) {
   if (map_.empty() || postures.empty()) return 0;
-  struct LinkShape {
-    std::size_t link;
-    const core::CollisionShape* shape;
-    double reach;  ///< bounding radius about the shape's origin, margin included
-  };
-  std::vector<LinkShape> shapes;
-  for (std::size_t i = 0; i < model.links().size(); ++i) {
-    for (const core::CollisionShape& shape : model.links()[i].collisions) {
-      shapes.push_back({i, &shape, shapeReach(shape) + margin_m});
-    }
-  }
-  struct Placed {
-    const core::CollisionShape* shape;
-    Eigen::Isometry3d world_T_shape;
-    double reach;
-  };
-  std::vector<Placed> placed;
-  placed.reserve(postures.size() * shapes.size());
-  for (const Eigen::VectorXd& q : postures) {
-    const std::vector<Eigen::Isometry3d> poses = model.linkPoses(q);
-    for (const LinkShape& s : shapes) placed.push_back({s.shape, world_T_root * poses[s.link] * s.shape->origin, s.reach});
-  }
+  std::vector<ArmVolume> volumes;
+  volumes.reserve(postures.size());
+  for (const Eigen::VectorXd& q : postures) volumes.emplace_back(model, world_T_root, q);
   return keepOnly([&](const Eigen::Vector3d& c) {
-    return std::none_of(placed.begin(), placed.end(), [&](const Placed& p) {
-      return (c - p.world_T_shape.translation()).norm() <= p.reach &&
-             insideShape(*p.shape, p.world_T_shape, c, margin_m);
-    });
+    return std::none_of(volumes.begin(), volumes.end(), [&](const ArmVolume& v) { return v.contains(c, margin_m); });
   });
 }
 
