@@ -63,10 +63,13 @@ bin_drop_xyz: [-0.385, -0.72, 1.20]
 # (joint 0 here is ignored), turns folded, and comes back the same way: turning stretched out
 # from the apple swept the wrist across the tree, through trunk the wood map had not seen.
 place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
-# After the release PLACE turns back to the fold and ends there; the way back to the node goes
-# with the next command: a MOVE_ALONG leaves straight from the fold for its first waypoint when
-# that move is free (one move instead of two), anything else walks the way back first.
-place_way_back: with_next_move
+# PLACE ends over the bin; the turn back to the fold and the way back to the node go with the
+# next command: a MOVE_ALONG leaves straight from the bin for its first waypoint when that move is
+# free (the pan's turn back and the unfolding in one move), anything else turns back to the fold
+# and walks the way back first. Only the way out of the canopy is folded: the waypoints stand in
+# front of the fruit, where the cameras have looked. with_next_move (until session 24) turned back
+# to the fold before it reported: ~1.5 s more a pick.
+place_way_back: from_the_bin
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits

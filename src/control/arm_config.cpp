@@ -301,9 +301,11 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
   if (root["place_fold_q_deg"]) c.place_fold_q = r.jointsDeg(root["place_fold_q_deg"], "place_fold_q_deg");
   if (const std::string way = r.text(root, "place_way_back", "place_way_back", "at_once", false); way == "with_next_move") {
-    c.place_way_back_with_next_move = true;
+    c.place_way_back = ArmConfig::PlaceWayBack::kWithNextMove;
+  } else if (way == "from_the_bin") {
+    c.place_way_back = ArmConfig::PlaceWayBack::kFromTheBin;
   } else if (way != "at_once") {
-    throw r.error("place_way_back", "must be at_once or with_next_move (got '" + way + "')");
+    throw r.error("place_way_back", "must be at_once, with_next_move or from_the_bin (got '" + way + "')");
   }
   if (root["home_q_deg"]) c.home_q = r.jointsDeg(root["home_q_deg"], "home_q_deg");
 

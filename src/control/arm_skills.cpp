@@ -1356,11 +1356,11 @@ SkillOutcome ArmSkills::scan(const ArmTask&) {
   return o;
 }
 
-ArmSkills::Motion ArmSkills::fromTheFold(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
-                                         const std::string& what) {
+ArmSkills::Motion ArmSkills::fromWherePlaceLeft(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
+                                                const std::string& what) {
   Motion refused;
   if (!way_back_owed_ || way_back_owed_->points.empty() || (currentJoints() - owed_at_).cwiseAbs().maxCoeff() > 0.02) {
-    refused.reason = "not standing at the fold a PLACE left";
+    refused.reason = "not standing where a PLACE left the arm";
     return refused;
   }
   // The goal as the leg from the end of the way back would have it: looked at from there, the
@@ -1379,13 +1379,18 @@ ArmSkills::Motion ArmSkills::fromTheFold(const Eigen::Vector3d& waypoint, const 
     for (const core::JointVector6& q : planner_.ik().solveNear(base_T_world * turnedAboutToolAxis(goal, roll), end)) {
       if (checker_.check(q) != planning::StateValidity::kValid) continue;
       if (!checker_.checkMotion(here, q).valid) break;
-      // Named so in the motion timings: the straight move from the fold, not by way of the node.
-      Motion m = moveToJoints(q, "from the fold to " + what, planning::PathSearch::kStraightOnly);
-      if (m.ok || m.planned || m.aborted) way_back_owed_.reset();  // it moved: the way back starts nowhere now
+      // Named so in the motion timings: the straight move from the bin or the fold, not by way
+      // of the node.
+      Motion m = moveToJoints(q, (owed_to_fold_ ? "from the bin to " : "from the fold to ") + what,
+                              planning::PathSearch::kStraightOnly);
+      if (m.ok || m.planned || m.aborted) {  // it moved: the way back starts nowhere now
+        way_back_owed_.reset();
+        owed_to_fold_.reset();
+      }
       return m;
     }
   }
-  refused.reason = "no straight move from the fold the checker passes";
+  refused.reason = std::string("no straight move from the ") + (owed_to_fold_ ? "bin" : "fold") + " the checker passes";
   return refused;
 }
 
@@ -1396,8 +1401,9 @@ SkillOutcome ArmSkills::moveAlong(const ArmTask& task) {
                              fmt(task.waypoints[i]);
     Motion m;
     if (i == 0 && way_back_owed_) {
-      // One move from the fold instead of two (into the node, on from it) when it is free.
-      m = fromTheFold(task.waypoints[0], task.target, what);
+      // One move from the fold (or the bin) instead of two (into the node, on from it) when it
+      // is free.
+      m = fromWherePlaceLeft(task.waypoints[0], task.target, what);
       if (!m.ok && !m.planned && !m.aborted) {
         if (const Motion in = payWayBack(); !in.ok) return in.aborted ? aborted(in.reason) : fail(in.reason);
       }
@@ -2044,11 +2050,20 @@ ArmSkills::Motion ArmSkills::payWayBack() {
   Motion done;
   done.ok = true;
   if (!way_back_owed_) return done;
-  const WayBack way = std::move(*way_back_owed_);
+  WayBack way = std::move(*way_back_owed_);
   way_back_owed_.reset();
+  std::optional<WayBack> to_fold = std::move(owed_to_fold_);
+  owed_to_fold_.reset();
   // Moved since (a restart's STOP, a person): the way from the fold is no way from here.
   if ((currentJoints() - owed_at_).cwiseAbs().maxCoeff() > 0.02) return done;
   std::size_t skipped = 0;
+  if (to_fold) {
+    // Left over the bin (from_the_bin): the turn back to the fold first, the way it came.
+    if (Motion m = walkWayBack(*to_fold, skipped); !m.ok) {
+      m.reason = "the way back from the last PLACE's bin drop to its fold: " + m.reason;
+      return m;
+    }
+  }
   Motion m = walkWayBack(way, skipped);
   if (!m.ok) m.reason = "the way back from the last PLACE's fold: " + m.reason;
   return m;
@@ -2286,26 +2301,35 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   // stood stuck in a self-contact for the last 100 s).
   std::vector<core::JointVector6> detour;
   if (to_bin.path.size() > 2) detour.assign(to_bin.path.rbegin() + 1, to_bin.path.rend() - 1);
+  // Over the bin with the way back owed (from_the_bin): the turn back to the fold is owed too,
+  // and the next MOVE_ALONG may leave for its first waypoint from here.
+  const bool owe_from_the_bin = folded && !lost && config_.place_way_back == ArmConfig::PlaceWayBack::kFromTheBin;
+  std::optional<WayBack> to_fold;
   if (folded) {
-    WayBack to_fold{detour, detour.size(), detour.size(), "back from the bin to the fold"};
-    to_fold.points.push_back(*folded);
-    std::size_t ignored = 0;
-    if (const Motion step = walkWayBack(to_fold, ignored); !step.ok) return step.aborted ? aborted(step.reason) : failed(step.reason);
+    to_fold = WayBack{detour, detour.size(), detour.size(), "back from the bin to the fold"};
+    to_fold->points.push_back(*folded);
     detour.clear();
+  }
+  if (to_fold && !owe_from_the_bin) {
+    std::size_t ignored = 0;
+    if (const Motion step = walkWayBack(*to_fold, ignored); !step.ok) return step.aborted ? aborted(step.reason) : failed(step.reason);
+    to_fold.reset();
   }
   // Back at the node the approach began from, or else where PLACE began.
   WayBack way{detour, detour.size() + backed.size(), detour.size()};
   way.points.insert(way.points.end(), backed.rbegin(), backed.rend());
   if (!from_node) way.points.push_back(left);
   const std::string where_back = from_node ? "the node the approach began from" : "where PLACE began";
-  if (folded && !lost && config_.place_way_back_with_next_move) {
+  if (folded && !lost && config_.place_way_back != ArmConfig::PlaceWayBack::kAtOnce) {
     way_back_owed_ = std::move(way);
+    owed_to_fold_ = std::move(to_fold);
     owed_at_ = currentJoints();
     SkillOutcome o;
     o.result = SkillResult::kSucceeded;
     o.reached_location = tcpNow();
-    o.reason = "released into the bin, folded at " + fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) +
-               "; the way back to " + where_back + " (" + std::to_string(way_back_owed_->points.size()) +
+    o.reason = std::string("released into the bin, ") + (owed_to_fold_ ? "left over it at " : "folded at ") +
+               fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) + "; the way back to " + where_back + " (" +
+               (owed_to_fold_ ? "the fold, then " : "") + std::to_string(way_back_owed_->points.size()) +
                " move(s)) goes with the next command" +
                (backed.size() > 1 ? " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first" +
                                         (!fold_refused.empty() ? "; the fold was refused first: " + fold_refused : "") + ")"

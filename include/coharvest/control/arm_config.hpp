@@ -192,12 +192,23 @@ struct ArmConfig {
   /// the tree, through wood no camera saw (the trunk behind the fruit). Unset: PLACE turns from
   /// where it picked.
   std::optional<core::JointVector6> place_fold_q;
-  /// After the release PLACE turns back to the fold; with this set it ends there, and the way
-  /// back into the tree goes with the next command (the file gives `place_way_back:
-  /// with_next_move`; `at_once`, the default, walks it before PLACE reports). A MOVE_ALONG then
-  /// goes from the fold straight to its first waypoint when the checker passes that move: one
-  /// rest-to-rest move instead of two (into the node, and on from it).
-  bool place_way_back_with_next_move = false;
+  /// Where PLACE leaves the way back into the tree (the file gives `place_way_back:`).
+  enum class PlaceWayBack {
+    /// Turn back to the fold and walk into the tree before PLACE reports (`at_once`).
+    kAtOnce,
+    /// Turn back to the fold and end there; the way into the tree goes with the next command
+    /// (`with_next_move`). A MOVE_ALONG then goes from the fold straight to its first waypoint
+    /// when the checker passes that move: one rest-to-rest move instead of two (into the node,
+    /// and on from it).
+    kWithNextMove,
+    /// End over the bin; the turn back to the fold goes with the next command too
+    /// (`from_the_bin`). A MOVE_ALONG first tries the straight move from the bin to its first
+    /// waypoint (the pan's turn back and the unfolding in one move, ~1.5 s less a pick on
+    /// orchard_row), then the one from the fold. Only the move out of the canopy is folded:
+    /// the waypoints stand in front of the fruit, where the cameras have looked.
+    kFromTheBin,
+  };
+  PlaceWayBack place_way_back = PlaceWayBack::kAtOnce;
   /// The last escape from an invalid start, after the retreat and the scan viewpoints: a pose
   /// known to be free (rad; the file gives home_q_deg). Unset: none.
   std::optional<core::JointVector6> home_q;

@@ -255,19 +255,24 @@ class ArmSkills {
   /// Walks `way` from where the arm stands: from each trail point the straight move to the
   /// furthest point of it the checker passes. `skipped` counts the points left out.
   [[nodiscard]] Motion walkWayBack(const WayBack& way, std::size_t& skipped);
-  /// The way back a PLACE left for the next command (`place_way_back: with_next_move`), and
-  /// the joints the arm stood with when it was left; walked before any command but MOVE_ALONG,
-  /// whose first leg goes straight from the fold when the checker passes it.
+  /// The way back a PLACE left for the next command (`place_way_back: with_next_move` or
+  /// `from_the_bin`), and the joints the arm stood with when it was left; walked before any
+  /// command but MOVE_ALONG, whose first leg goes straight from where PLACE left the arm when
+  /// the checker passes it. `owed_to_fold_`: the turn from the bin back to the fold, owed before
+  /// `way_back_owed_` when PLACE ended over the bin (`from_the_bin`).
   std::optional<WayBack> way_back_owed_;
+  std::optional<WayBack> owed_to_fold_;
   core::JointVector6 owed_at_ = core::JointVector6::Zero();
   /// The owed way back, walked now (nothing owed: ok). It is owed no longer either way. A
-  /// failure's reason begins "the way back from the last PLACE's fold: ".
+  /// failure's reason begins "the way back from the last PLACE's fold: " (or "... bin drop to
+  /// its fold: ").
   [[nodiscard]] Motion payWayBack();
-  /// MOVE_ALONG's first leg from the fold a PLACE left: the straight joint move to `waypoint`
-  /// (looked at `target` from there) when the checker passes it; not planned when it does not
-  /// (the way back is still owed then).
-  [[nodiscard]] Motion fromTheFold(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
-                                   const std::string& what);
+  /// MOVE_ALONG's first leg from where a PLACE left the arm (over the bin, else at the fold):
+  /// the straight joint move to `waypoint` (looked at `target` from there) when the checker
+  /// passes it; not planned when it does not (the way back is still owed then, and walked
+  /// before the leg is planned from the node).
+  [[nodiscard]] Motion fromWherePlaceLeft(const Eigen::Vector3d& waypoint, const std::optional<Eigen::Vector3d>& target,
+                                          const std::string& what);
   /// `rrt_iterations` > 0 caps RRT-Connect below motion.planner_iterations for this move.
   [[nodiscard]] Motion moveToPose(const Eigen::Isometry3d& world_T_tcp, const std::string& what,
                                   planning::PathSearch search = planning::PathSearch::kStraightOrRrt,

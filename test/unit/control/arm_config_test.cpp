@@ -161,9 +161,11 @@ TEST(ArmConfigTest, PlaceFoldIsOptionalAndShippedForTheGraspArm) {
 }
 
 TEST(ArmConfigTest, PlaceWalksItsWayBackAtOnceUnlessTold) {
-  EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").place_way_back_with_next_move);
-  EXPECT_FALSE(parseArmConfig(kValid + "place_way_back: at_once\n", "arm.yaml").place_way_back_with_next_move);
-  EXPECT_TRUE(parseArmConfig(kValid + "place_way_back: with_next_move\n", "arm.yaml").place_way_back_with_next_move);
+  using Way = ArmConfig::PlaceWayBack;
+  EXPECT_EQ(parseArmConfig(kValid, "arm.yaml").place_way_back, Way::kAtOnce);
+  EXPECT_EQ(parseArmConfig(kValid + "place_way_back: at_once\n", "arm.yaml").place_way_back, Way::kAtOnce);
+  EXPECT_EQ(parseArmConfig(kValid + "place_way_back: with_next_move\n", "arm.yaml").place_way_back, Way::kWithNextMove);
+  EXPECT_EQ(parseArmConfig(kValid + "place_way_back: from_the_bin\n", "arm.yaml").place_way_back, Way::kFromTheBin);
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

@@ -1021,7 +1021,7 @@ namespace {
 // A Grasp arm that picked apple A from a node of its own (not the fold it starts in) and placed
 // it with the way back left for the next command.
 struct PlacedWithTheWayBackOwed {
-  explicit PlacedWithTheWayBackOwed(bool owed) : rig(config(owed)), poses(rig.model, rig.config.world_T_base) {
+  explicit PlacedWithTheWayBackOwed(ArmConfig::PlaceWayBack way) : rig(config(way)), poses(rig.model, rig.config.world_T_base) {
     rig.perception.apples = {kAppleA};
     rig.driver.seals = [this](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
     const Eigen::Vector3d start = poses.worldTTcp(rig.driver.joints()->position).translation();
@@ -1033,11 +1033,11 @@ struct PlacedWithTheWayBackOwed {
     if (!grasp.succeeded()) throw std::runtime_error("grasp: " + grasp.reason);
     placed = rig.skills.run(ArmTask{3, SkillKind::kPlace, {}, std::nullopt, 0.0});
   }
-  static ArmConfig config(bool owed) {
+  static ArmConfig config(ArmConfig::PlaceWayBack way) {
     ArmConfig c = graspConfig();
     c.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
     c.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
-    c.place_way_back_with_next_move = owed;
+    c.place_way_back = way;
     return c;
   }
   Rig rig;
@@ -1049,11 +1049,11 @@ struct PlacedWithTheWayBackOwed {
 }  // namespace
 
 TEST(ArmSkillsTest, APlaceThatLeavesTheWayBackEndsFoldedAndTheNextMoveAlongLeavesStraightFromTheFold) {
-  PlacedWithTheWayBackOwed at_once(false);
+  PlacedWithTheWayBackOwed at_once(ArmConfig::PlaceWayBack::kAtOnce);
   ASSERT_TRUE(at_once.placed.succeeded()) << at_once.placed.reason;
   EXPECT_LT((at_once.rig.driver.joints()->position - at_once.node).cwiseAbs().maxCoeff(), 0.02);
 
-  PlacedWithTheWayBackOwed owed(true);
+  PlacedWithTheWayBackOwed owed(ArmConfig::PlaceWayBack::kWithNextMove);
   ASSERT_TRUE(owed.placed.succeeded()) << owed.placed.reason;
   EXPECT_NE(owed.placed.reason.find("goes with the next command"), std::string::npos) << owed.placed.reason;
   const core::JointVector6 folded = owed.rig.driver.joints()->position;
@@ -1081,7 +1081,7 @@ TEST(ArmSkillsTest, APlaceThatLeavesTheWayBackEndsFoldedAndTheNextMoveAlongLeave
 }
 
 TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatLeftTheWayBackWalksItFirst) {
-  PlacedWithTheWayBackOwed owed(true);
+  PlacedWithTheWayBackOwed owed(ArmConfig::PlaceWayBack::kWithNextMove);
   ASSERT_TRUE(owed.placed.succeeded()) << owed.placed.reason;
   const std::size_t before = owed.rig.driver.trajectories.size();
   const SkillOutcome scanned = owed.rig.skills.run(ArmTask{4, SkillKind::kScan, {}, std::nullopt, 0.0});
@@ -1089,6 +1089,47 @@ TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatLeftTheWayBackWalksItFirst) {
   ASSERT_GT(owed.rig.driver.trajectories.size(), before);
   // The scan's first move begins at the node: the way back was walked before its viewpoints.
   EXPECT_LT((owed.rig.driver.trajectories[before].segments.back().to - owed.node).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(ArmSkillsTest, APlaceThatEndsOverTheBinLeavesTheTurnToTheFoldToo) {
+  PlacedWithTheWayBackOwed folded(ArmConfig::PlaceWayBack::kWithNextMove);
+  ASSERT_TRUE(folded.placed.succeeded()) << folded.placed.reason;
+  PlacedWithTheWayBackOwed over_bin(ArmConfig::PlaceWayBack::kFromTheBin);
+  ASSERT_TRUE(over_bin.placed.succeeded()) << over_bin.placed.reason;
+  EXPECT_NE(over_bin.placed.reason.find("left over it at"), std::string::npos) << over_bin.placed.reason;
+  EXPECT_FALSE(over_bin.rig.driver.gripper()->holding);
+  // It stands where it released: the TCP at the drop point, not at the fold.
+  const core::JointVector6 at_bin = over_bin.rig.driver.joints()->position;
+  EXPECT_LT((over_bin.poses.worldTTcp(at_bin).translation() - *over_bin.rig.config.bin_drop_xyz).norm(), 0.02);
+  EXPECT_GT((at_bin - folded.rig.driver.joints()->position).cwiseAbs().maxCoeff(), 0.1);
+  // The same PLACE, one move fewer: the turn back to the fold.
+  EXPECT_EQ(over_bin.rig.driver.trajectories.size() + 1, folded.rig.driver.trajectories.size());
+
+  // The next target's leg: one trajectory, from the bin to the waypoint.
+  const Eigen::Vector3d next_xyz = over_bin.node_xyz + Eigen::Vector3d(0.0, 0.0, -0.05);
+  const std::size_t before = over_bin.rig.driver.trajectories.size();
+  const SkillOutcome moved = over_bin.rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {next_xyz}, kAppleA, 0.08});
+  ASSERT_TRUE(moved.succeeded()) << moved.reason;
+  ASSERT_EQ(over_bin.rig.driver.trajectories.size(), before + 1) << over_bin.rig.skills.motionTimings();
+  EXPECT_LT((over_bin.rig.driver.trajectories.back().segments.front().from - at_bin).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((over_bin.poses.worldTTcp(over_bin.rig.driver.joints()->position).translation() - next_xyz).norm(), 0.01);
+  EXPECT_NE(over_bin.rig.skills.motionTimings().find("from the bin to waypoint 1/1"), std::string::npos)
+      << over_bin.rig.skills.motionTimings();
+}
+
+TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatEndedOverTheBinTurnsToTheFoldThenWalksIn) {
+  PlacedWithTheWayBackOwed folded(ArmConfig::PlaceWayBack::kWithNextMove);
+  ASSERT_TRUE(folded.placed.succeeded()) << folded.placed.reason;
+  const core::JointVector6 fold = folded.rig.driver.joints()->position;
+  PlacedWithTheWayBackOwed over_bin(ArmConfig::PlaceWayBack::kFromTheBin);
+  ASSERT_TRUE(over_bin.placed.succeeded()) << over_bin.placed.reason;
+  const std::size_t before = over_bin.rig.driver.trajectories.size();
+  const SkillOutcome scanned = over_bin.rig.skills.run(ArmTask{4, SkillKind::kScan, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(scanned.succeeded()) << scanned.reason;
+  ASSERT_GT(over_bin.rig.driver.trajectories.size(), before + 1);
+  // To the fold first, then into the node, before the scan's viewpoints.
+  EXPECT_LT((over_bin.rig.driver.trajectories[before].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((over_bin.rig.driver.trajectories[before + 1].segments.back().to - over_bin.node).cwiseAbs().maxCoeff(), 1e-6);
 }
 
 TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
