@@ -70,6 +70,10 @@ place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
 # front of the fruit, where the cameras have looked. with_next_move (until session 24) turned back
 # to the fold before it reported: ~1.5 s more a pick.
 place_way_back: from_the_bin
+# Back at the approach's node (in front of the fruit), PLACE turns to the bin by one straight move
+# to the drop posture the fold would turn to, when the checker passes it; it folds first only
+# when that move is refused, or out of the canopy short of the node.
+place_turn: from_the_node
 
 motion:
   velocity_scale: 0.8            # sim seconds are the CI's cost; the sim tracks 0.8 of the limits

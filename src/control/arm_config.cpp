@@ -216,7 +216,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
                          "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz",
-                         "place_fold_q_deg", "place_way_back", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
+                         "place_fold_q_deg", "place_way_back", "place_turn", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -306,6 +306,11 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     c.place_way_back = ArmConfig::PlaceWayBack::kFromTheBin;
   } else if (way != "at_once") {
     throw r.error("place_way_back", "must be at_once, with_next_move or from_the_bin (got '" + way + "')");
+  }
+  if (const std::string turn = r.text(root, "place_turn", "place_turn", "folded", false); turn == "from_the_node") {
+    c.place_turn_from_node = true;
+  } else if (turn != "folded") {
+    throw r.error("place_turn", "must be folded or from_the_node (got '" + turn + "')");
   }
   if (root["home_q_deg"]) c.home_q = r.jointsDeg(root["home_q_deg"], "home_q_deg");
 

@@ -2216,7 +2216,29 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // (ground only) the configured fold's straight move was free from 61 %, the short way's
       // from 74 %, one of the postures' from 96 % (ArmSkillsFoldTest.*).
       const std::string fold_what = "folding in before the turn to the bin";
-      for (;;) {
+      bool turned_from_node = false;
+      if (config_.place_turn_from_node && from_node) {
+        // At the node, in front of the fruit: the drop posture the fold would turn to, reached
+        // by one straight move when it is free (the fold and the turn in one, ~2.5 s less).
+        updateOtherArm();
+        updateWoodObstacles();
+        const core::JointVector6 here = currentJoints();
+        for (const core::JointVector6& p : foldPostures(*config_.place_fold_q, here, model_)) {
+          if (checker_.check(p) != planning::StateValidity::kValid) continue;
+          const Eigen::Isometry3d folded_drop = turnedWithThePan(poses_.worldTTcp(p), *config_.bin_drop_xyz, config_.world_T_base);
+          Motion direct = moveToPose(folded_drop, "straight from the node " + what, planning::PathSearch::kStraightOnly);
+          if (direct.aborted) return aborted(direct.reason);
+          if (direct.planned) {
+            // The way back goes by the fold all the same: the posture is free, and the move from
+            // the bin to it is the one the fold would have made, reversed.
+            to_bin = std::move(direct);
+            folded = p;
+            turned_from_node = true;
+          }
+          break;
+        }
+      }
+      for (; !turned_from_node;) {
         updateOtherArm();
         updateWoodObstacles();
         const core::JointVector6 here = currentJoints();
@@ -2239,7 +2261,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         if (in.planned || !step_back()) break;  // stopped mid-fold, or no step back is left
       }
       if (!aborted_why.empty()) return aborted(aborted_why);
-      if (folded) {
+      if (folded && !turned_from_node) {
         const Eigen::Isometry3d folded_drop = turnedWithThePan(poses_.worldTTcp(*folded), *config_.bin_drop_xyz, config_.world_T_base);
         to_bin = moveToPose(folded_drop, what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) {

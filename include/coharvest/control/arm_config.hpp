@@ -209,6 +209,12 @@ struct ArmConfig {
     kFromTheBin,
   };
   PlaceWayBack place_way_back = PlaceWayBack::kAtOnce;
+  /// With place_fold_q: PLACE, back at the node its approach began from (a waypoint in front of
+  /// the fruit, where the cameras looked), turns to the bin by one straight move when the checker
+  /// passes it, to the drop posture the fold would have turned to; folds first only when that
+  /// move is refused, or out of the canopy short of the node. The file gives `place_turn:
+  /// from_the_node`; `folded`, the default, always folds first.
+  bool place_turn_from_node = false;
   /// The last escape from an invalid start, after the retreat and the scan viewpoints: a pose
   /// known to be free (rad; the file gives home_q_deg). Unset: none.
   std::optional<core::JointVector6> home_q;

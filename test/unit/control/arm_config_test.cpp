@@ -82,6 +82,7 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {kValid + "home_q_deg: [0, -90, 90]\n", "'home_q_deg'"},
       {kValid + "place_fold_q_deg: [0, -113, 104, 10, -179]\n", "'place_fold_q_deg'"},
       {kValid + "place_way_back: later\n", "'place_way_back'"},
+      {kValid + "place_turn: stretched\n", "'place_turn'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 45"), "'motion.recovery_relax_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_retreat_m: -0.1"), "'motion.recovery_retreat_m'"},
   };
@@ -166,6 +167,9 @@ TEST(ArmConfigTest, PlaceWalksItsWayBackAtOnceUnlessTold) {
   EXPECT_EQ(parseArmConfig(kValid + "place_way_back: at_once\n", "arm.yaml").place_way_back, Way::kAtOnce);
   EXPECT_EQ(parseArmConfig(kValid + "place_way_back: with_next_move\n", "arm.yaml").place_way_back, Way::kWithNextMove);
   EXPECT_EQ(parseArmConfig(kValid + "place_way_back: from_the_bin\n", "arm.yaml").place_way_back, Way::kFromTheBin);
+  EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").place_turn_from_node);
+  EXPECT_FALSE(parseArmConfig(kValid + "place_turn: folded\n", "arm.yaml").place_turn_from_node);
+  EXPECT_TRUE(parseArmConfig(kValid + "place_turn: from_the_node\n", "arm.yaml").place_turn_from_node);
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

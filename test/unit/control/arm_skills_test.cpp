@@ -1021,7 +1021,8 @@ namespace {
 // A Grasp arm that picked apple A from a node of its own (not the fold it starts in) and placed
 // it with the way back left for the next command.
 struct PlacedWithTheWayBackOwed {
-  explicit PlacedWithTheWayBackOwed(ArmConfig::PlaceWayBack way) : rig(config(way)), poses(rig.model, rig.config.world_T_base) {
+  explicit PlacedWithTheWayBackOwed(ArmConfig::PlaceWayBack way, bool turn_from_node = false)
+      : rig(config(way, turn_from_node)), poses(rig.model, rig.config.world_T_base) {
     rig.perception.apples = {kAppleA};
     rig.driver.seals = [this](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.052; };
     const Eigen::Vector3d start = poses.worldTTcp(rig.driver.joints()->position).translation();
@@ -1033,11 +1034,12 @@ struct PlacedWithTheWayBackOwed {
     if (!grasp.succeeded()) throw std::runtime_error("grasp: " + grasp.reason);
     placed = rig.skills.run(ArmTask{3, SkillKind::kPlace, {}, std::nullopt, 0.0});
   }
-  static ArmConfig config(ArmConfig::PlaceWayBack way) {
+  static ArmConfig config(ArmConfig::PlaceWayBack way, bool turn_from_node) {
     ArmConfig c = graspConfig();
     c.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
     c.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
     c.place_way_back = way;
+    c.place_turn_from_node = turn_from_node;
     return c;
   }
   Rig rig;
@@ -1130,6 +1132,31 @@ TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatEndedOverTheBinTurnsToTheFoldT
   // To the fold first, then into the node, before the scan's viewpoints.
   EXPECT_LT((over_bin.rig.driver.trajectories[before].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_LT((over_bin.rig.driver.trajectories[before + 1].segments.back().to - over_bin.node).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(ArmSkillsTest, APlaceBackAtTheNodeTurnsToTheBinInOneMoveAndComesBackByTheFold) {
+  PlacedWithTheWayBackOwed folded(ArmConfig::PlaceWayBack::kFromTheBin);
+  ASSERT_TRUE(folded.placed.succeeded()) << folded.placed.reason;
+  PlacedWithTheWayBackOwed direct(ArmConfig::PlaceWayBack::kFromTheBin, true);
+  ASSERT_TRUE(direct.placed.succeeded()) << direct.placed.reason;
+  const std::string timings = direct.rig.skills.motionTimings();
+  EXPECT_NE(timings.find("straight from the node to the bin drop point"), std::string::npos) << timings;
+  EXPECT_EQ(timings.find("folding in"), std::string::npos) << timings;
+  // The fold and the turn in one move.
+  EXPECT_EQ(direct.rig.driver.trajectories.size() + 1, folded.rig.driver.trajectories.size());
+  // Over the bin with the cup as the fold's turn has it.
+  const Eigen::Isometry3d there = direct.poses.worldTTcp(direct.rig.driver.joints()->position);
+  const Eigen::Isometry3d as_folded = folded.poses.worldTTcp(folded.rig.driver.joints()->position);
+  EXPECT_LT((there.translation() - *direct.rig.config.bin_drop_xyz).norm(), 0.02);
+  EXPECT_LT(Eigen::AngleAxisd(there.linear().transpose() * as_folded.linear()).angle(), 0.05);
+  EXPECT_FALSE(direct.rig.driver.gripper()->holding);
+  // Any command but a MOVE_ALONG walks back by the fold: the fold's posture, then the node.
+  const core::JointVector6 fold = folded.rig.driver.trajectories[folded.rig.driver.trajectories.size() - 1].segments.front().from;
+  const std::size_t before = direct.rig.driver.trajectories.size();
+  ASSERT_TRUE(direct.rig.skills.run(ArmTask{4, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
+  ASSERT_GT(direct.rig.driver.trajectories.size(), before + 1);
+  EXPECT_LT((direct.rig.driver.trajectories[before].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((direct.rig.driver.trajectories[before + 1].segments.back().to - direct.node).cwiseAbs().maxCoeff(), 1e-6);
 }
 
 TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
