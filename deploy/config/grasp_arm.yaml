@@ -42,9 +42,10 @@ bin_drop_xyz: [-0.385, -0.72, 1.20]
 # (joint 0 here is ignored), turns folded, and comes back the same way: turning stretched out
 # from the apple swept the wrist across the tree, through trunk the wood map had not seen.
 place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
-# PLACE walks its way back to the node before it reports (the default). with_next_move, as in
-# grasp_arm_orchard_row.yaml, ends PLACE at the fold and lets the next MOVE_ALONG leave straight
-# from it; the hil scenarios are measured with at_once.
+# PLACE walks its way back to the node before it reports (the default). with_next_move ends PLACE
+# at the fold and lets the next MOVE_ALONG leave straight from it; from_the_bin, as in
+# grasp_arm_orchard_row.yaml (with place_turn: from_the_node), ends it over the bin and lets the
+# MOVE_ALONG leave straight from there. The hil scenarios are measured with at_once and folded.
 place_way_back: at_once
 
 motion:
