@@ -2050,7 +2050,7 @@ ArmSkills::Motion ArmSkills::payWayBack() {
   Motion done;
   done.ok = true;
   if (!way_back_owed_) return done;
-  WayBack way = std::move(*way_back_owed_);
+  const WayBack way = std::move(*way_back_owed_);
   way_back_owed_.reset();
   std::optional<WayBack> to_fold = std::move(owed_to_fold_);
   owed_to_fold_.reset();
@@ -2216,6 +2216,10 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       // (ground only) the configured fold's straight move was free from 61 %, the short way's
       // from 74 %, one of the postures' from 96 % (ArmSkillsFoldTest.*).
       const std::string fold_what = "folding in before the turn to the bin";
+      // The drop the folded arm turns to: the fold's tool turned with the pan.
+      const auto folded_drop = [&](const core::JointVector6& fold) {
+        return turnedWithThePan(poses_.worldTTcp(fold), *config_.bin_drop_xyz, config_.world_T_base);
+      };
       bool turned_from_node = false;
       if (config_.place_turn_from_node && from_node) {
         // At the node, in front of the fruit: the drop posture the fold would turn to, reached
@@ -2225,12 +2229,11 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         const core::JointVector6 here = currentJoints();
         for (const core::JointVector6& p : foldPostures(*config_.place_fold_q, here, model_)) {
           if (checker_.check(p) != planning::StateValidity::kValid) continue;
-          const Eigen::Isometry3d folded_drop = turnedWithThePan(poses_.worldTTcp(p), *config_.bin_drop_xyz, config_.world_T_base);
-          Motion direct = moveToPose(folded_drop, "straight from the node " + what, planning::PathSearch::kStraightOnly);
+          Motion direct = moveToPose(folded_drop(p), "straight from the node " + what, planning::PathSearch::kStraightOnly);
           if (direct.aborted) return aborted(direct.reason);
           if (direct.planned) {
-            // The way back goes by the fold all the same: the posture is free, and the move from
-            // the bin to it is the one the fold would have made, reversed.
+            // The way back goes by this fold posture all the same (free where it stands, its
+            // moves checked as they are walked), as after a fold.
             to_bin = std::move(direct);
             folded = p;
             turned_from_node = true;
@@ -2238,7 +2241,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
           break;
         }
       }
-      for (; !turned_from_node;) {
+      while (!turned_from_node) {
         updateOtherArm();
         updateWoodObstacles();
         const core::JointVector6 here = currentJoints();
@@ -2262,8 +2265,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       }
       if (!aborted_why.empty()) return aborted(aborted_why);
       if (folded && !turned_from_node) {
-        const Eigen::Isometry3d folded_drop = turnedWithThePan(poses_.worldTTcp(*folded), *config_.bin_drop_xyz, config_.world_T_base);
-        to_bin = moveToPose(folded_drop, what, planning::PathSearch::kStraightOnly);
+        to_bin = moveToPose(folded_drop(*folded), what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) {
           // The fold's own orientation, as before the drop turned with the pan.
           Eigen::Isometry3d as_folded = poses_.worldTTcp(*folded);

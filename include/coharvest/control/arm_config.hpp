@@ -203,9 +203,10 @@ struct ArmConfig {
     kWithNextMove,
     /// End over the bin; the turn back to the fold goes with the next command too
     /// (`from_the_bin`). A MOVE_ALONG first tries the straight move from the bin to its first
-    /// waypoint (the pan's turn back and the unfolding in one move, ~1.5 s less a pick on
-    /// orchard_row), then the one from the fold. Only the move out of the canopy is folded:
-    /// the waypoints stand in front of the fruit, where the cameras have looked.
+    /// waypoint (the pan's turn back and the unfolding in one move: PLACE 8.6 -> 6.7 s on
+    /// orchard_row seed 15); refused, it turns back to the fold and walks into the node first,
+    /// as any other command does. Only the move out of the canopy is folded: the waypoints
+    /// stand in front of the fruit, where the cameras have looked.
     kFromTheBin,
   };
   PlaceWayBack place_way_back = PlaceWayBack::kAtOnce;
