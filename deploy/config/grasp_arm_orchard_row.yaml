@@ -63,6 +63,11 @@ bin_drop_xyz: [-0.385, -0.72, 1.20]
 # (joint 0 here is ignored), turns folded, and comes back the same way: turning stretched out
 # from the apple swept the wrist across the tree, through trunk the wood map had not seen.
 place_fold_q_deg: [-89.2, -113.6, 103.9, 9.7, -179.2, -90.0]
+# When no way into that fold is free, it is tried with the upper arm leaned by each of these
+# (deg; shoulder lift +, elbow - as much: forearm and tool as they were). The fold has the upper
+# arm 23.6 deg past upright, its elbow 0.17 m out over the side a high apple is reached from; on
+# seed 14 a branch over the pedestal sat there. [] for none.
+place_fold_lean_deg: [15, 30, -15]
 # PLACE ends over the bin; the turn back to the fold and the way back to the node go with the
 # next command: a MOVE_ALONG leaves straight from the bin for its first waypoint when that move is
 # free (the pan's turn back and the unfolding in one move), anything else turns back to the fold

@@ -216,7 +216,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   if (!root.IsMap()) throw core::InputError(source + ": must be a YAML mapping of fields (role, base_xyz, ...)");
   r.checkKeys(root, "", {"role", "driver", "urdf", "camera_intrinsics", "base_xyz", "base_rpy_deg", "initial_q_deg",
                          "detector", "scan_viewpoints_deg", "scan_views", "bin_q_deg", "bin_drop_xyz",
-                         "place_fold_q_deg", "place_way_back", "place_turn", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
+                         "place_fold_q_deg", "place_fold_lean_deg", "place_way_back", "place_turn", "home_q_deg", "motion", "grasp", "connect", "wood_map", "heartbeat_hz",
                          "status_hz"});
   ArmConfig c;
   c.source = source;
@@ -300,6 +300,24 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   }
   if (root["bin_drop_xyz"]) c.bin_drop_xyz = r.vector<3>(root["bin_drop_xyz"], "bin_drop_xyz");
   if (root["place_fold_q_deg"]) c.place_fold_q = r.jointsDeg(root["place_fold_q_deg"], "place_fold_q_deg");
+  if (const YAML::Node leans = root["place_fold_lean_deg"]) {
+    if (!leans.IsSequence()) throw r.error("place_fold_lean_deg", "must be a list of angles in degrees, e.g. [15, 30, -15] ([] for none)");
+    c.place_fold_leans.clear();
+    for (std::size_t i = 0; i < leans.size(); ++i) {
+      double lean = 0.0;
+      try {
+        lean = leans[i].as<double>();
+      } catch (const YAML::Exception&) {
+        throw r.error("place_fold_lean_deg", "entry " + std::to_string(i) + " must be a number (degrees)");
+      }
+      if (!std::isfinite(lean) || std::abs(lean) > 90.0 || lean == 0.0) {
+        throw r.error("place_fold_lean_deg", "entry " + std::to_string(i) + " is " + std::to_string(lean) +
+                                                 " deg; each lean must be non-zero and within [-90, 90] deg (the fold as "
+                                                 "configured is always tried first)");
+      }
+      c.place_fold_leans.push_back(lean * kDegree);
+    }
+  }
   if (const std::string way = r.text(root, "place_way_back", "place_way_back", "at_once", false); way == "with_next_move") {
     c.place_way_back = ArmConfig::PlaceWayBack::kWithNextMove;
   } else if (way == "from_the_bin") {

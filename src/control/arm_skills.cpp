@@ -149,7 +149,7 @@ Eigen::Isometry3d turnedWithThePan(const Eigen::Isometry3d& world_T_tcp, const E
 }
 
 std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
-                                             const core::RobotModel& model) {
+                                             const core::RobotModel& model, const std::vector<double>& leans) {
   core::JointVector6 configured = fold_q;
   configured[0] = from[0];
   const core::JointVector6 short_way = sameTurnsAs(configured, from, model);
@@ -173,6 +173,22 @@ std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, c
     if (within) add(q);
   }
   add(configured);
+  // Each of those with the upper arm leaned, the forearm and the tool kept as they were (the
+  // elbow takes the lean back): a branch over the pedestal met the fold's elbow wherever the arm
+  // folded after a high pick (orchard_row seed 14, five of eleven PLACEs: upper_arm_link in
+  // mapped wood 0.17 m from the shoulder's axis, 0.45-0.52 m above it), and the stretched turn
+  // that followed knocked fruit off. Leaned 30 deg the elbow stands 0.22 m from there and the
+  // folded TCP as much further out; the turn stays folded.
+  const std::vector<core::JointVector6> upright(postures);
+  for (const double lean : leans) {
+    for (core::JointVector6 q : upright) {
+      q[1] += lean;
+      q[2] -= lean;
+      const core::JointLimits& lift = model.joints()[1].limits;
+      const core::JointLimits& elbow = model.joints()[2].limits;
+      if (q[1] >= lift.lower && q[1] <= lift.upper && q[2] >= elbow.lower && q[2] <= elbow.upper) add(q);
+    }
+  }
   return postures;
 }
 
@@ -2227,7 +2243,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         updateOtherArm();
         updateWoodObstacles();
         const core::JointVector6 here = currentJoints();
-        for (const core::JointVector6& p : foldPostures(*config_.place_fold_q, here, model_)) {
+        for (const core::JointVector6& p : foldPostures(*config_.place_fold_q, here, model_, config_.place_fold_leans)) {
           if (checker_.check(p) != planning::StateValidity::kValid) continue;
           Motion direct = moveToPose(folded_drop(p), "straight from the node " + what, planning::PathSearch::kStraightOnly);
           if (direct.aborted) return aborted(direct.reason);
@@ -2245,7 +2261,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         updateOtherArm();
         updateWoodObstacles();
         const core::JointVector6 here = currentJoints();
-        const std::vector<core::JointVector6> postures = foldPostures(*config_.place_fold_q, here, model_);
+        const std::vector<core::JointVector6> postures = foldPostures(*config_.place_fold_q, here, model_, config_.place_fold_leans);
         // None free: the short way's own move says why (it is refused without moving).
         core::JointVector6 fold = postures.front();
         for (const core::JointVector6& p : postures) {

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <numbers>
 #include <optional>
 #include <string>
 #include <vector>
@@ -192,6 +193,14 @@ struct ArmConfig {
   /// the tree, through wood no camera saw (the trunk behind the fruit). Unset: PLACE turns from
   /// where it picked.
   std::optional<core::JointVector6> place_fold_q;
+  /// When no way into place_fold_q is free, PLACE tries it again with the upper arm leaned by
+  /// each of these in turn (rad: the shoulder lift + and the elbow - as much, so forearm and
+  /// tool keep their direction; the file gives place_fold_lean_deg, [] for none). The shipped
+  /// fold has the upper arm 23.6 deg past upright, its elbow 0.17 m out on the side high fruit
+  /// is reached over; +15 and +30 bring it to 8.6 past and 6.4 short of upright, -15 lowers
+  /// the elbow. A branch over the pedestal met that elbow (orchard_row seed 14).
+  std::vector<double> place_fold_leans = {15.0 * std::numbers::pi / 180.0, 30.0 * std::numbers::pi / 180.0,
+                                          -15.0 * std::numbers::pi / 180.0};
   /// Where PLACE leaves the way back into the tree (the file gives `place_way_back:`).
   enum class PlaceWayBack {
     /// Turn back to the fold and walk into the tree before PLACE reports (`at_once`).

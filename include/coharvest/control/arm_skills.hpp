@@ -107,10 +107,13 @@ struct ScanView {
 
 /// The postures PLACE may fold into from `from`, in the order tried: `fold_q` at `from`'s
 /// shoulder pan with every joint the short way round (sameTurnsAs); the same with wrist 1, wrist
-/// 2, then both turned the long way round (within the limits); `fold_q` as configured. Each is
-/// one straight joint move away; duplicates are left out.
+/// 2, then both turned the long way round (within the limits); `fold_q` as configured; then all
+/// of those with the upper arm leaned by each of `leans` in turn (rad: shoulder lift +lean,
+/// elbow -lean, so forearm and tool keep their direction; ArmConfig::place_fold_leans), where
+/// the limits allow. Each is one straight joint move away; duplicates are left out.
 [[nodiscard]] std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, const core::JointVector6& from,
-                                                           const core::RobotModel& model);
+                                                           const core::RobotModel& model,
+                                                           const std::vector<double>& leans = {});
 
 /// The cores (`share` of their radius) of the apples beside an approach's target: those `frame`
 /// places by depth, less `target` (nullptr when hidden) and any second box on it, plus each of

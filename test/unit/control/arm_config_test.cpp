@@ -83,6 +83,10 @@ TEST(ArmConfigTest, EveryErrorNamesTheFileAndTheField) {
       {kValid + "place_fold_q_deg: [0, -113, 104, 10, -179]\n", "'place_fold_q_deg'"},
       {kValid + "place_way_back: later\n", "'place_way_back'"},
       {kValid + "place_turn: stretched\n", "'place_turn'"},
+      {kValid + "place_fold_lean_deg: 15\n", "'place_fold_lean_deg'"},
+      {kValid + "place_fold_lean_deg: [15, 0]\n", "'place_fold_lean_deg'"},
+      {kValid + "place_fold_lean_deg: [15, far]\n", "'place_fold_lean_deg'"},
+      {kValid + "place_fold_lean_deg: [120]\n", "'place_fold_lean_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_relax_deg: 45"), "'motion.recovery_relax_deg'"},
       {replaced("velocity_scale: 0.4", "velocity_scale: 0.4, recovery_retreat_m: -0.1"), "'motion.recovery_retreat_m'"},
   };
@@ -170,6 +174,20 @@ TEST(ArmConfigTest, PlaceWalksItsWayBackAtOnceUnlessTold) {
   EXPECT_FALSE(parseArmConfig(kValid, "arm.yaml").place_turn_from_node);
   EXPECT_FALSE(parseArmConfig(kValid + "place_turn: folded\n", "arm.yaml").place_turn_from_node);
   EXPECT_TRUE(parseArmConfig(kValid + "place_turn: from_the_node\n", "arm.yaml").place_turn_from_node);
+}
+
+TEST(ArmConfigTest, TheFoldLeansBackThenFurtherThenOverUnlessTold) {
+  constexpr double kToRad = 3.14159265358979323846 / 180.0;
+  const std::vector<double> by_default = parseArmConfig(kValid, "arm.yaml").place_fold_leans;
+  ASSERT_EQ(by_default.size(), 3U);
+  EXPECT_NEAR(by_default[0], 15.0 * kToRad, 1e-12);
+  EXPECT_NEAR(by_default[1], 30.0 * kToRad, 1e-12);
+  EXPECT_NEAR(by_default[2], -15.0 * kToRad, 1e-12);
+  const std::vector<double> given = parseArmConfig(kValid + "place_fold_lean_deg: [-20, 10.5]\n", "arm.yaml").place_fold_leans;
+  ASSERT_EQ(given.size(), 2U);
+  EXPECT_NEAR(given[0], -20.0 * kToRad, 1e-12);
+  EXPECT_NEAR(given[1], 10.5 * kToRad, 1e-12);
+  EXPECT_TRUE(parseArmConfig(kValid + "place_fold_lean_deg: []\n", "arm.yaml").place_fold_leans.empty());
 }
 
 TEST(ArmConfigTest, SceneFileGivesTheBasePoseOfItsRole) {

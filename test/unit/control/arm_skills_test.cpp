@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <filesystem>
 #include <iostream>
 #include <random>
 #include <stdexcept>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -1249,6 +1251,58 @@ TEST(ArmSkillsTest, PlaceFoldsWithEveryJointTheShortWayRound) {
   EXPECT_LT((folded - config.initial_q).cwiseAbs().maxCoeff(), kPi);
 }
 
+TEST(ArmSkillsTest, AFoldWhoseElbowMeetsABranchOverThePedestalIsMadeLeanedAndTheTurnStaysFolded) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::JointVector6 pick = config.initial_q;
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  // A branch where every upright way into the fold puts the elbow (orchard_row seed 14).
+  const std::vector<core::JointVector6> upright = foldPostures(*config.place_fold_q, pick, model);
+  ArmConfig::FixedBox branch;
+  branch.name = "a branch";
+  branch.centre = config.world_T_base * model.pose(upright.front(), "forearm_link", "base").translation();
+  branch.size = Eigen::Vector3d(0.04, 0.04, 0.04);
+  config.fixed_boxes = {branch};
+  {
+    planning::WorldObstacles world;
+    world.ground_plane = true;
+    planning::ObstacleBox box;
+    box.world_T_box.translation() = branch.centre;
+    box.size = branch.size;
+    world.boxes.push_back(box);
+    planning::CollisionCheckConfig c;
+    c.link_padding_m = config.motion.link_padding_m;
+    c.max_step_displacement_m = config.motion.link_padding_m;
+    const planning::ArmCollisionChecker checker(
+        model, config.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base")), world, c);
+    ASSERT_EQ(checker.check(pick), planning::StateValidity::kValid);
+    for (const core::JointVector6& p : upright) ASSERT_NE(checker.check(p), planning::StateValidity::kValid);
+  }
+  const auto place = [&](const std::vector<double>& leans) {
+    ArmConfig with = config;
+    with.place_fold_leans = leans;
+    auto rig = std::make_unique<Rig>(with);
+    rig->driver.seals = [](const core::JointVector6&) { return true; };
+    rig->driver.setVacuum(true);
+    const SkillOutcome outcome = rig->skills.run(ArmTask{17, SkillKind::kPlace, {}, std::nullopt, 0.0});
+    return std::make_pair(std::move(rig), outcome);
+  };
+  const auto [rig, outcome] = place(config.place_fold_leans);
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_EQ(outcome.reason.find("turned unfolded"), std::string::npos) << outcome.reason;
+  ASSERT_FALSE(rig->driver.trajectories.empty());
+  // Folded leaned back 15 deg, the first lean: the elbow 0.11 m off the branch.
+  const core::JointVector6 folded = rig->driver.trajectories.front().segments.back().to;
+  EXPECT_NEAR(folded[1], upright.front()[1] + 15.0 * kDeg, 1e-9);
+  EXPECT_NEAR(folded[2], upright.front()[2] - 15.0 * kDeg, 1e-9);
+  EXPECT_LT((rig->driver.joints()->position - pick).cwiseAbs().maxCoeff(), 0.02);
+  // Without leans the fold is refused and the arm turns stretched out.
+  const auto [unleaned_rig, unleaned] = place({});
+  EXPECT_NE(unleaned.reason.find("turned unfolded"), std::string::npos) << unleaned.reason;
+}
+
 TEST(ArmSkillsFoldTest, PosturesAreTheShortWayThenAWristTheLongWayThenAsConfigured) {
   const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
   const core::JointVector6 fold = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
@@ -1270,6 +1324,35 @@ TEST(ArmSkillsFoldTest, PosturesAreTheShortWayThenAWristTheLongWayThenAsConfigur
   core::JointVector6 configured = fold;
   configured[0] = pick[0];
   EXPECT_LT((postures[4] - configured).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(ArmSkillsFoldTest, LeanedPosturesFollowWithTheForearmAndTheToolAsTheyWere) {
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const core::JointVector6 fold = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  const core::JointVector6 pick = deg(-49.2, -50.0, 77.5, -100.0, -126.4, 270.0);
+  const std::vector<core::JointVector6> upright = foldPostures(fold, pick, model);
+  const std::vector<double> leans = {15.0 * kDeg, 30.0 * kDeg, -15.0 * kDeg};
+  const std::vector<core::JointVector6> postures = foldPostures(fold, pick, model, leans);
+  ASSERT_EQ(upright.size(), 5U);
+  ASSERT_EQ(postures.size(), 4 * upright.size());
+  for (std::size_t i = 0; i < upright.size(); ++i) EXPECT_LT((postures[i] - upright[i]).cwiseAbs().maxCoeff(), 1e-12) << i;
+  for (std::size_t l = 0; l < leans.size(); ++l) {
+    for (std::size_t i = 0; i < upright.size(); ++i) {
+      const core::JointVector6& leaned = postures[(l + 1) * upright.size() + i];
+      const core::JointVector6& base = upright[i];
+      EXPECT_NEAR(leaned[1], base[1] + leans[l], 1e-12);
+      EXPECT_NEAR(leaned[2], base[2] - leans[l], 1e-12);
+      for (const int j : {0, 3, 4, 5}) EXPECT_NEAR(leaned[j], base[j], 1e-12) << "joint " << j;
+      // The tool points as it did: the apple hangs the same way.
+      const Eigen::Isometry3d tool = model.pose(leaned, "tcp", "base");
+      const Eigen::Isometry3d as_folded = model.pose(base, "tcp", "base");
+      EXPECT_LT((tool.linear() - as_folded.linear()).norm(), 1e-9);
+      // The elbow swings about the shoulder: 2 * 0.425 m * sin(lean / 2) from where it was.
+      const double moved = (model.pose(leaned, "forearm_link", "base").translation() -
+                            model.pose(base, "forearm_link", "base").translation()).norm();
+      EXPECT_NEAR(moved, 2.0 * 0.425 * std::sin(std::abs(leans[l]) / 2.0), 2e-3);
+    }
+  }
 }
 
 TEST(ArmSkillsFoldTest, TheDropTurnsTheToolAsThePanAloneWould) {
@@ -1326,6 +1409,7 @@ TEST(ArmSkillsTest, AFoldRefusedWhereThePickWasIsTriedAgainAfterAStepBackAlongTh
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
   config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  config.place_fold_leans.clear();  // the posts below stand on the upright folds only
   // The scan reaches out to W1, then turns further to W2, where the pick is.
   const core::JointVector6 w1 = deg(-89.2, -45.0, 35.0, 10.0, -179.2, -90.0);
   const core::JointVector6 w2 = deg(-29.2, -45.0, 35.0, 10.0, -179.2, -90.0);
@@ -1381,6 +1465,7 @@ TEST(ArmSkillsTest, APlaceThatSteppedBackSeveralPointsComesBackInByTheStraightMo
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
   config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  config.place_fold_leans.clear();  // the posts below stand on the upright folds only
   // The arm stands reached out at W0, the scan turns it to W1, then to W2, where the pick is.
   const core::JointVector6 w0 = deg(-119.2, -45.0, 35.0, 10.0, -179.2, -90.0);
   const core::JointVector6 w1 = deg(-59.2, -45.0, 35.0, 10.0, -179.2, -90.0);
