@@ -2170,6 +2170,9 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   std::optional<core::JointVector6> folded;
   std::string fold_refused;
   std::string step_refused;  // why the first step back along the trail was not made
+  // The inner points of a detour planned into the fold when no straight way in was free: the
+  // way back retraces them.
+  std::vector<core::JointVector6> into_fold;
   if (config_.bin_drop_xyz) {
     // The apple drops when the vacuum goes off, whichever way the cup points: only the TCP's
     // place matters, so the tool keeps its orientation and the move stays short.
@@ -2237,6 +2240,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         return turnedWithThePan(poses_.worldTTcp(fold), *config_.bin_drop_xyz, config_.world_T_base);
       };
       bool turned_from_node = false;
+      bool stopped_mid_fold = false;
       if (config_.place_turn_from_node && from_node) {
         // At the node, in front of the fruit: the drop posture the fold would turn to, reached
         // by one straight move when it is free (the fold and the turn in one, ~2.5 s less).
@@ -2277,9 +2281,32 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
           break;
         }
         if (fold_refused.empty()) fold_refused = in.reason;
-        if (in.planned || !step_back()) break;  // stopped mid-fold, or no step back is left
+        if (in.planned) {
+          stopped_mid_fold = true;
+          break;
+        }
+        if (!step_back()) break;
       }
       if (!aborted_why.empty()) return aborted(aborted_why);
+      if (!folded && !turned_from_node && !stopped_mid_fold) {
+        // No straight way into a fold here nor a step back: a detour into the first posture free
+        // where it stands, then the folded turn. The fallback before, the stretched turn by a
+        // detour to the bin, swept the held apple across the canopy (orchard_row seed 14 at
+        // 5d60239: PLACE 35 lost its apple, and wrist_2 and wrist_1 knocked three more off). A
+        // detour into the fold ends beside the pedestal, where every pick folds.
+        updateOtherArm();
+        updateWoodObstacles();
+        for (const core::JointVector6& p : foldPostures(*config_.place_fold_q, currentJoints(), model_, config_.place_fold_leans)) {
+          if (checker_.check(p) != planning::StateValidity::kValid) continue;
+          const Motion in = moveToJoints(p, fold_what + " by a detour (no straight way in was free)");
+          if (in.aborted) return aborted(in.reason);
+          if (in.ok) {
+            folded = p;
+            if (in.path.size() > 2) into_fold.assign(in.path.begin() + 1, in.path.end() - 1);
+          }
+          break;
+        }
+      }
       if (folded && !turned_from_node) {
         to_bin = moveToPose(folded_drop(*folded), what, planning::PathSearch::kStraightOnly);
         if (!to_bin.planned && !to_bin.aborted) {
@@ -2356,7 +2383,8 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     to_fold.reset();
   }
   // Back at the node the approach began from, or else where PLACE began.
-  WayBack way{detour, detour.size() + backed.size(), detour.size()};
+  WayBack way{detour, detour.size() + into_fold.size() + backed.size(), detour.size()};
+  way.points.insert(way.points.end(), into_fold.rbegin(), into_fold.rend());
   way.points.insert(way.points.end(), backed.rbegin(), backed.rend());
   if (!from_node) way.points.push_back(left);
   const std::string where_back = from_node ? "the node the approach began from" : "where PLACE began";

@@ -1303,6 +1303,59 @@ TEST(ArmSkillsTest, AFoldWhoseElbowMeetsABranchOverThePedestalIsMadeLeanedAndThe
   EXPECT_NE(unleaned.reason.find("turned unfolded"), std::string::npos) << unleaned.reason;
 }
 
+TEST(ArmSkillsTest, AFoldWithNoStraightWayInFreeIsReachedByADetourAndTheTurnStaysFolded) {
+  ArmConfig config = graspConfig();
+  config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
+  config.place_fold_q = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
+  config.place_fold_leans.clear();
+  // Stretched out at a pick the arm started at: there is no trail to step back along.
+  config.initial_q = deg(-49.2, -45.0, 35.0, 10.0, -179.2, -90.0);
+  const core::JointVector6 pick = config.initial_q;
+  const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  const CameraPoseModel poses(model, config.world_T_base);
+  // A small post where the cup passes 70 % of the way along each straight way into the fold.
+  const std::vector<core::JointVector6> ways = foldPostures(*config.place_fold_q, pick, model);
+  for (const core::JointVector6& p : ways) {
+    ArmConfig::FixedBox post;
+    post.name = "a post";
+    post.centre = poses.worldTTcp(pick + 0.7 * (p - pick)).translation();
+    post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
+    config.fixed_boxes.push_back(post);
+  }
+  {
+    planning::WorldObstacles world;
+    world.ground_plane = true;
+    for (const ArmConfig::FixedBox& post : config.fixed_boxes) {
+      planning::ObstacleBox box;
+      box.world_T_box.translation() = post.centre;
+      box.size = post.size;
+      world.boxes.push_back(box);
+    }
+    planning::CollisionCheckConfig c;
+    c.link_padding_m = config.motion.link_padding_m;
+    c.max_step_displacement_m = config.motion.link_padding_m;
+    const planning::ArmCollisionChecker checker(
+        model, config.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base")), world, c);
+    ASSERT_EQ(checker.check(ways.front()), planning::StateValidity::kValid);
+    for (const core::JointVector6& p : ways) ASSERT_FALSE(checker.checkMotion(pick, p).valid);
+  }
+  Rig rig(config);
+  rig.driver.seals = [](const core::JointVector6&) { return true; };
+  rig.driver.setVacuum(true);
+  const SkillOutcome outcome = rig.skills.run(ArmTask{17, SkillKind::kPlace, {}, std::nullopt, 0.0});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason;
+  EXPECT_EQ(outcome.reason.find("turned unfolded"), std::string::npos) << outcome.reason;
+  // Out: the detour into the fold, the folded turn; in: to the fold, then the detour reversed.
+  ASSERT_GE(rig.driver.trajectories.size(), 3U);
+  const auto& into_fold = rig.driver.trajectories.front();
+  EXPECT_GT(into_fold.segments.size(), 1U) << "a detour, not the straight move";
+  EXPECT_LT((into_fold.segments.back().to - ways.front()).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((rig.driver.trajectories[1].segments.front().from - ways.front()).cwiseAbs().maxCoeff(), 0.02)
+      << "the turn to the bin starts folded";
+  EXPECT_LT((rig.driver.joints()->position - pick).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_FALSE(rig.driver.gripper()->holding);
+}
+
 TEST(ArmSkillsFoldTest, PosturesAreTheShortWayThenAWristTheLongWayThenAsConfigured) {
   const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
   const core::JointVector6 fold = deg(0.0, -113.6, 103.9, 9.7, -179.2, -90.0);
