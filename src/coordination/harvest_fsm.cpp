@@ -862,16 +862,28 @@ std::optional<planning::GraphPath> HarvestCoordinator::chooseTarget() const {
     };
   }
   std::optional<planning::GraphPath> best;
+  bool best_failed = false;
   for (const planning::GraphNode& node : graph.nodes()) {
     const bool candidate =
         node.colour == NodeColour::kRed || (node.colour == NodeColour::kBlue && node.proposed_approach != kNoNode);
     if (!candidate || progress.abandoned.count(node.id) > 0 || progress.picked.count(node.id) > 0) {
       continue;
     }
+    // An apple that failed waits until every other has been tried: tried again at once, from
+    // where the failure left the arm, it met the same wood or the same bad seal (orchard_row,
+    // eight runs of seeds 11-15 at 7325eb3: 1 of 13 immediate retries picked its apple, each
+    // 3-16 s), while the picks round it change what stands in the way.
+    const auto failures = pick_failures_.find(node.id);
+    const bool failed = failures != pick_failures_.end() && failures->second > 0;
+    if (best && failed && !best_failed) {
+      continue;
+    }
     // Nearest by path cost first: the seed paper's aim is the least average time per apple.
     planning::GraphPath path = graph.shortestPath(node.id, avoid);
-    if (path.status == planning::PathStatus::kFound && (!best || path.length_m < best->length_m)) {
+    if (path.status == planning::PathStatus::kFound &&
+        (!best || (best_failed && !failed) || path.length_m < best->length_m)) {
       best = std::move(path);
+      best_failed = failed;
     }
   }
   return best;

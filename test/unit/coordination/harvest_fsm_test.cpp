@@ -497,6 +497,32 @@ TEST_F(HarvestFsmTest, AFailedApproachIsRetriedThenAbandoned) {
   EXPECT_NE(coordinator_->currentTarget(), 1U);
 }
 
+TEST_F(HarvestFsmTest, AnAppleThatFailedWaitsUntilTheOthersHaveBeenTried) {
+  arms_.receive(coordinator_->start(kGraspHome, now_));
+  observe(ObservingArm::kGraspArm, kAppleA);
+  observe(ObservingArm::kGraspArm, kAppleB);
+  answer(ArmRole::kSearch, ok());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+  const NodeId first = coordinator_->currentTarget();
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kApproachAndGrasp);
+  answer(ArmRole::kGrasp, failed("the cup did not seal"));
+  // The arm stands at the failed apple's node, its nearest: the other one goes first all the same.
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+  const NodeId second = coordinator_->currentTarget();
+  EXPECT_NE(second, first);
+  answer(ArmRole::kGrasp, ok());
+  pickCurrentTarget();
+  EXPECT_EQ(journal_->progress().picked, (std::set<NodeId>{second}));
+  // Then the failed one, its second and last attempt.
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kTraversing);
+  EXPECT_EQ(coordinator_->currentTarget(), first);
+  answer(ArmRole::kGrasp, ok());
+  answer(ArmRole::kGrasp, failed("the cup did not seal"));
+  EXPECT_EQ(journal_->progress().abandoned.count(first), 1U);
+}
+
 TEST_F(HarvestFsmTest, AnAppleThatIsNotThereTurnsGreen) {
   startAndScan();
   answer(ArmRole::kGrasp, ok());
