@@ -2268,9 +2268,11 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
         const std::vector<core::JointVector6> postures = foldPostures(*config_.place_fold_q, here, model_, config_.place_fold_leans);
         // None free: the short way's own move says why (it is refused without moving).
         core::JointVector6 fold = postures.front();
+        bool some_free = false;
         for (const core::JointVector6& p : postures) {
           if (checker_.check(p) == planning::StateValidity::kValid && checker_.checkMotion(here, p).valid) {
             fold = p;
+            some_free = true;
             break;
           }
         }
@@ -2280,7 +2282,11 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
           folded = fold;
           break;
         }
-        if (fold_refused.empty()) fold_refused = in.reason;
+        if (fold_refused.empty()) {
+          fold_refused = in.reason + (some_free || postures.size() < 2
+                                          ? ""
+                                          : " (and the other " + std::to_string(postures.size() - 1) + " ways into the fold)");
+        }
         if (in.planned) {
           stopped_mid_fold = true;
           break;
