@@ -2168,6 +2168,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   // Where PLACE folded the arm before the turn (empty optional: it turned from `left`), and why
   // the first fold it tried was not made.
   std::optional<core::JointVector6> folded;
+  bool turned_from_node = false;  // to the bin straight from the node: `folded` was never visited
   std::string fold_refused;
   std::string step_refused;  // why the first step back along the trail was not made
   // The inner points of a detour planned into the fold when no straight way in was free: the
@@ -2239,7 +2240,6 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
       const auto folded_drop = [&](const core::JointVector6& fold) {
         return turnedWithThePan(poses_.worldTTcp(fold), *config_.bin_drop_xyz, config_.world_T_base);
       };
-      bool turned_from_node = false;
       bool stopped_mid_fold = false;
       if (config_.place_turn_from_node && from_node) {
         // At the node, in front of the fruit: the drop posture the fold would turn to, reached
@@ -2252,8 +2252,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
           Motion direct = moveToPose(folded_drop(p), "straight from the node " + what, planning::PathSearch::kStraightOnly);
           if (direct.aborted) return aborted(direct.reason);
           if (direct.planned) {
-            // The way back goes by this fold posture all the same (free where it stands, its
-            // moves checked as they are walked), as after a fold.
+            // The way back is this move reversed; `folded` only says the arm turned folded.
             to_bin = std::move(direct);
             folded = p;
             turned_from_node = true;
@@ -2380,7 +2379,11 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   std::optional<WayBack> to_fold;
   if (folded) {
     to_fold = WayBack{detour, detour.size(), detour.size(), "back from the bin to the fold"};
-    to_fold->points.push_back(*folded);
+    // Turned from the node in one move: back by that move reversed, into the node, space the arm
+    // has just passed through. By the fold it never made, the two moves were new ones and were
+    // refused often enough to be planned by RRT-Connect (orchard_row seed 12: 4-10 s each, twice
+    // a run).
+    if (!turned_from_node) to_fold->points.push_back(*folded);
     detour.clear();
   }
   if (to_fold && !owe_from_the_bin) {
@@ -2392,7 +2395,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   WayBack way{detour, detour.size() + into_fold.size() + backed.size(), detour.size()};
   way.points.insert(way.points.end(), into_fold.rbegin(), into_fold.rend());
   way.points.insert(way.points.end(), backed.rbegin(), backed.rend());
-  if (!from_node) way.points.push_back(left);
+  if (!from_node || backed.empty()) way.points.push_back(left);  // at the node from the start: `left` is the node
   const std::string where_back = from_node ? "the node the approach began from" : "where PLACE began";
   if (folded && !lost && config_.place_way_back != ArmConfig::PlaceWayBack::kAtOnce) {
     way_back_owed_ = std::move(way);
@@ -2403,7 +2406,7 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
     o.reached_location = tcpNow();
     o.reason = std::string("released into the bin, ") + (owed_to_fold_ ? "left over it at " : "folded at ") +
                fmt(o.reached_location.value_or(Eigen::Vector3d::Zero())) + "; the way back to " + where_back + " (" +
-               (owed_to_fold_ ? "the fold, then " : "") + std::to_string(way_back_owed_->points.size()) +
+               (owed_to_fold_ && !owed_to_fold_->points.empty() ? "the fold, then " : "") + std::to_string(way_back_owed_->points.size()) +
                " move(s)) goes with the next command" +
                (backed.size() > 1 ? " (backed out " + std::to_string(backed.size()) + " step(s) the way it came first" +
                                         (!fold_refused.empty() ? "; the fold was refused first: " + fold_refused : "") + ")"

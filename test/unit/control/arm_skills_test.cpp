@@ -1136,7 +1136,7 @@ TEST(ArmSkillsTest, AnyOtherCommandAfterAPlaceThatEndedOverTheBinTurnsToTheFoldT
   EXPECT_LT((over_bin.rig.driver.trajectories[before + 1].segments.back().to - over_bin.node).cwiseAbs().maxCoeff(), 1e-6);
 }
 
-TEST(ArmSkillsTest, APlaceBackAtTheNodeTurnsToTheBinInOneMoveAndComesBackByTheFold) {
+TEST(ArmSkillsTest, APlaceBackAtTheNodeTurnsToTheBinInOneMoveAndComesBackByItReversed) {
   PlacedWithTheWayBackOwed folded(ArmConfig::PlaceWayBack::kFromTheBin);
   ASSERT_TRUE(folded.placed.succeeded()) << folded.placed.reason;
   PlacedWithTheWayBackOwed direct(ArmConfig::PlaceWayBack::kFromTheBin, true);
@@ -1152,13 +1152,17 @@ TEST(ArmSkillsTest, APlaceBackAtTheNodeTurnsToTheBinInOneMoveAndComesBackByTheFo
   EXPECT_LT((there.translation() - *direct.rig.config.bin_drop_xyz).norm(), 0.02);
   EXPECT_LT(Eigen::AngleAxisd(there.linear().transpose() * as_folded.linear()).angle(), 0.05);
   EXPECT_FALSE(direct.rig.driver.gripper()->holding);
-  // Any command but a MOVE_ALONG walks back by the fold: the fold's posture, then the node.
-  const core::JointVector6 fold = folded.rig.driver.trajectories[folded.rig.driver.trajectories.size() - 1].segments.front().from;
+  EXPECT_NE(direct.placed.reason.find("the way back to the node the approach began from (1 move(s))"), std::string::npos)
+      << direct.placed.reason;
+  // Any command but a MOVE_ALONG walks back first: by the move out reversed, straight into the node.
   const std::size_t before = direct.rig.driver.trajectories.size();
+  const core::JointVector6 over_the_bin = direct.rig.driver.joints()->position;
   ASSERT_TRUE(direct.rig.skills.run(ArmTask{4, SkillKind::kScan, {}, std::nullopt, 0.0}).succeeded());
-  ASSERT_GT(direct.rig.driver.trajectories.size(), before + 1);
-  EXPECT_LT((direct.rig.driver.trajectories[before].segments.back().to - fold).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LT((direct.rig.driver.trajectories[before + 1].segments.back().to - direct.node).cwiseAbs().maxCoeff(), 1e-6);
+  ASSERT_GT(direct.rig.driver.trajectories.size(), before);
+  const auto& back = direct.rig.driver.trajectories[before];
+  EXPECT_LT((back.segments.front().from - over_the_bin).cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT((back.segments.back().to - direct.node).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_EQ(back.segments.size(), 1U) << "one straight move";
 }
 
 TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
