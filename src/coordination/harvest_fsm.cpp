@@ -871,8 +871,8 @@ std::optional<planning::GraphPath> HarvestCoordinator::chooseTarget() const {
     }
     // An apple that failed waits until every other has been tried: tried again at once, from
     // where the failure left the arm, it met the same wood or the same bad seal (orchard_row,
-    // eight runs of seeds 11-15 at 7325eb3: 1 of 13 immediate retries picked its apple, each
-    // 3-16 s), while the picks round it change what stands in the way.
+    // session 24's eight runs of seeds 11, 12, 14 and 15: 1 of 13 immediate retries picked its
+    // apple, each 3-16 s), while the picks round it change what stands in the way.
     const auto failures = pick_failures_.find(node.id);
     const bool failed = failures != pick_failures_.end() && failures->second > 0;
     if (best && failed && !best_failed) {
