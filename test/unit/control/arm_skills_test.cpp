@@ -910,6 +910,23 @@ planning::ArmCollisionChecker skillsChecker(const core::RobotModel& model, const
                                        ground, c);
 }
 
+/// The skills' view of the world before anything is mapped: the ground and the config's fixed boxes.
+planning::ArmCollisionChecker fixedBoxesChecker(const core::RobotModel& model, const ArmConfig& config) {
+  planning::WorldObstacles world;
+  world.ground_plane = true;
+  for (const ArmConfig::FixedBox& b : config.fixed_boxes) {
+    planning::ObstacleBox box;
+    box.world_T_box.translation() = b.centre;
+    box.size = b.size;
+    world.boxes.push_back(box);
+  }
+  planning::CollisionCheckConfig c;
+  c.link_padding_m = config.motion.link_padding_m;
+  c.max_step_displacement_m = config.motion.link_padding_m;
+  return planning::ArmCollisionChecker(
+      model, config.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base")), world, c);
+}
+
 TEST(ArmSkillsTest, PlaceFoldsInAtThePicksPanTurnsFoldedAndComesBackTheSameWay) {
   ArmConfig config = graspConfig();
   config.bin_drop_xyz = Eigen::Vector3d(-0.385, -0.72, 1.20);
@@ -1270,17 +1287,7 @@ TEST(ArmSkillsTest, AFoldWhoseElbowMeetsABranchOverThePedestalIsMadeLeanedAndThe
   branch.size = Eigen::Vector3d(0.04, 0.04, 0.04);
   config.fixed_boxes = {branch};
   {
-    planning::WorldObstacles world;
-    world.ground_plane = true;
-    planning::ObstacleBox box;
-    box.world_T_box.translation() = branch.centre;
-    box.size = branch.size;
-    world.boxes.push_back(box);
-    planning::CollisionCheckConfig c;
-    c.link_padding_m = config.motion.link_padding_m;
-    c.max_step_displacement_m = config.motion.link_padding_m;
-    const planning::ArmCollisionChecker checker(
-        model, config.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base")), world, c);
+    const planning::ArmCollisionChecker checker = fixedBoxesChecker(model, config);
     ASSERT_EQ(checker.check(pick), planning::StateValidity::kValid);
     for (const core::JointVector6& p : upright) ASSERT_NE(checker.check(p), planning::StateValidity::kValid);
   }
@@ -1327,19 +1334,7 @@ TEST(ArmSkillsTest, AFoldWithNoStraightWayInFreeIsReachedByADetourAndTheTurnStay
     config.fixed_boxes.push_back(post);
   }
   {
-    planning::WorldObstacles world;
-    world.ground_plane = true;
-    for (const ArmConfig::FixedBox& post : config.fixed_boxes) {
-      planning::ObstacleBox box;
-      box.world_T_box.translation() = post.centre;
-      box.size = post.size;
-      world.boxes.push_back(box);
-    }
-    planning::CollisionCheckConfig c;
-    c.link_padding_m = config.motion.link_padding_m;
-    c.max_step_displacement_m = config.motion.link_padding_m;
-    const planning::ArmCollisionChecker checker(
-        model, config.world_T_base * model.pose(Eigen::VectorXd::Zero(model.dof()), 0, model.linkIndex("base")), world, c);
+    const planning::ArmCollisionChecker checker = fixedBoxesChecker(model, config);
     ASSERT_EQ(checker.check(ways.front()), planning::StateValidity::kValid);
     for (const core::JointVector6& p : ways) ASSERT_FALSE(checker.checkMotion(pick, p).valid);
   }
@@ -1485,17 +1480,7 @@ TEST(ArmSkillsTest, AFoldRefusedWhereThePickWasIsTriedAgainAfterAStepBackAlongTh
   post.size = Eigen::Vector3d(0.03, 0.03, 0.03);
   config.fixed_boxes = {post};
   {
-    planning::WorldObstacles with_post;
-    planning::ObstacleBox box;
-    box.world_T_box.translation() = post.centre;
-    box.size = post.size;
-    with_post.boxes.push_back(box);
-    planning::CollisionCheckConfig c;
-    c.link_padding_m = config.motion.link_padding_m;
-    c.max_step_displacement_m = config.motion.link_padding_m;
-    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(model.dof());
-    const planning::ArmCollisionChecker checker(
-        model, config.world_T_base * model.pose(zero, 0, model.linkIndex("base")), with_post, c);
+    const planning::ArmCollisionChecker checker = fixedBoxesChecker(model, config);
     ASSERT_FALSE(checker.checkMotion(w2, fold_at_w2).valid);
     ASSERT_TRUE(checker.checkMotion(w1, fold_at_w1).valid);
     ASSERT_TRUE(checker.checkMotion(w2, w1).valid);
