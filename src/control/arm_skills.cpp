@@ -184,9 +184,7 @@ std::vector<core::JointVector6> foldPostures(const core::JointVector6& fold_q, c
     for (core::JointVector6 q : upright) {
       q[1] += lean;
       q[2] -= lean;
-      const core::JointLimits& lift = model.joints()[1].limits;
-      const core::JointLimits& elbow = model.joints()[2].limits;
-      if (q[1] >= lift.lower && q[1] <= lift.upper && q[2] >= elbow.lower && q[2] <= elbow.upper) add(q);
+      if (model.withinLimits(q)) add(q);
     }
   }
   return postures;
