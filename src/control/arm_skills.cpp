@@ -2372,8 +2372,12 @@ SkillOutcome ArmSkills::place(const ArmTask&) {
   std::vector<core::JointVector6> detour;
   if (to_bin.path.size() > 2) detour.assign(to_bin.path.rbegin() + 1, to_bin.path.rend() - 1);
   // Over the bin with the way back owed (from_the_bin): the turn back to the fold is owed too,
-  // and the next MOVE_ALONG may leave for its first waypoint from here.
-  const bool owe_from_the_bin = folded && !lost && config_.place_way_back == ArmConfig::PlaceWayBack::kFromTheBin;
+  // and the next MOVE_ALONG may leave for its first waypoint from here. Turned from the node
+  // there is no turn back to a fold to make, so with_next_move ends over the bin as well.
+  const bool owe_from_the_bin =
+      folded && !lost &&
+      (config_.place_way_back == ArmConfig::PlaceWayBack::kFromTheBin ||
+       (turned_from_node && config_.place_way_back == ArmConfig::PlaceWayBack::kWithNextMove));
   std::optional<WayBack> to_fold;
   if (folded) {
     to_fold = WayBack{detour, detour.size(), detour.size(), "back from the bin to the fold"};

@@ -1180,6 +1180,12 @@ TEST(ArmSkillsTest, APlaceBackAtTheNodeTurnsToTheBinInOneMoveAndComesBackByItRev
   EXPECT_LT((back.segments.front().from - over_the_bin).cwiseAbs().maxCoeff(), 0.02);
   EXPECT_LT((back.segments.back().to - direct.node).cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_EQ(back.segments.size(), 1U) << "one straight move";
+  // with_next_move too ends over the bin then, and says so: there was no fold to turn back to.
+  PlacedWithTheWayBackOwed next_move(ArmConfig::PlaceWayBack::kWithNextMove, true);
+  ASSERT_TRUE(next_move.placed.succeeded()) << next_move.placed.reason;
+  EXPECT_NE(next_move.placed.reason.find("left over it at"), std::string::npos) << next_move.placed.reason;
+  EXPECT_LT((next_move.poses.worldTTcp(next_move.rig.driver.joints()->position).translation() -
+             *next_move.rig.config.bin_drop_xyz).norm(), 0.02);
 }
 
 TEST(ArmSkillsTest, APlaceWhoseStraightWayOutMeetsWhatTheApproachWentRoundLeavesByTheApproachsOwnMoves) {
