@@ -77,7 +77,8 @@ place_fold_lean_deg: [15, 30, -15]
 place_way_back: from_the_bin
 # Back at the approach's node (in front of the fruit), PLACE turns to the bin by one straight move
 # to the drop posture the fold would turn to, when the checker passes it; it folds first only
-# when that move is refused, or out of the canopy short of the node.
+# when that move is refused, or out of the canopy short of the node. Its way back is that move
+# reversed, straight into the node (no fold to turn back to).
 place_turn: from_the_node
 
 motion:
