@@ -69,6 +69,7 @@ grasp:
   grip_timeout_s: 2.0
   seal_search_m: 0.03             # no seal at the contact pose: creep up to 3 cm along the approach (pinhole range errors)
   neighbour_core_share: 0.5      # the cup goes round the apples beside its target (their inner half), not through them
+  pre_grasp_neighbour_share: 1.0 # the move to the pre-grasp pose goes round them whole (their cores where whole leaves no pose)
 
 heartbeat_hz: 4
 status_hz: 2

@@ -524,6 +524,14 @@ void ArmSkills::carry(const std::optional<planning::CarriedSphere>& carried) {
   checker_.setCarried(carried);
 }
 
+namespace {
+// "the core of the apple at (x, y, z)" -> "the apple at (x, y, z)": what a refusal names.
+std::string wholeNeighbourName(const std::string& core_name) {
+  constexpr std::string_view kCore = "the core of ";
+  return core_name.starts_with(kCore) ? core_name.substr(kCore.size()) : core_name;
+}
+}  // namespace
+
 void ArmSkills::updateWoodObstacles() {
   const bool cores_changed = neighbour_applied_revision_ != neighbour_revision_;
   if (!wood_map_ && !cores_changed) return;
@@ -563,7 +571,13 @@ void ArmSkills::updateWoodObstacles() {
                                      (felt_count > 0 ? ", " + std::to_string(felt_count) + " felt by the links" : "") + ")";
   }
   const std::size_t fixed_spheres = obstacles.spheres.size();
-  obstacles.spheres.insert(obstacles.spheres.end(), neighbour_cores_.begin(), neighbour_cores_.end());
+  for (planning::ObstacleSphere core : neighbour_cores_) {
+    if (neighbours_whole_) {
+      core.radius *= config_.grasp.pre_grasp_neighbour_share / config_.grasp.neighbour_core_share;
+      core.name = wholeNeighbourName(core.name);
+    }
+    obstacles.spheres.push_back(std::move(core));
+  }
   const auto began = std::chrono::steady_clock::now();
   checker_.setObstacles(obstacles);
   // A core the arm already reaches into where it stands (the camera beside a neighbour at the
@@ -589,7 +603,7 @@ void ArmSkills::updateWoodObstacles() {
   t.precision(0);
   t << std::fixed << (timings_.empty() ? "" : "; ");
   if (wood_map_) t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "") << (cores > 0 ? ", " : "");
-  if (cores > 0) t << cores << " neighbour core(s)";
+  if (cores > 0) t << cores << (neighbours_whole_ ? " neighbour(s) kept out whole" : " neighbour core(s)");
   t << " (octree " << build_ms << " ms)";
   timings_ += t.str();
 }
@@ -633,6 +647,29 @@ void ArmSkills::clearNeighbourCores() {
   if (neighbour_cores_.empty()) return;
   neighbour_cores_.clear();
   ++neighbour_revision_;
+}
+
+bool ArmSkills::keepsNeighboursWhole() const {
+  return !neighbour_cores_.empty() && config_.grasp.neighbour_core_share > 0.0 &&
+         config_.grasp.pre_grasp_neighbour_share > config_.grasp.neighbour_core_share;
+}
+
+ArmSkills::Motion ArmSkills::preGraspMove(const Eigen::Isometry3d& pre, const std::string& what, bool whole) {
+  if (!whole) return moveToPose(pre, what);
+  neighbours_whole_ = true;
+  ++neighbour_revision_;
+  Motion m = moveToPose(pre, what);
+  neighbours_whole_ = false;
+  ++neighbour_revision_;
+  return m;
+}
+
+bool ArmSkills::refusedForTheNeighbours(const Motion& m) {
+  // A goal among them (which the reason names only for the first IK solution) or a straight
+  // move it names them on. A search that found no way, naming nothing, costs seconds and would
+  // most likely fail round the cores too: not made again.
+  return !m.ok && !m.aborted && !m.planned &&
+         (m.reason.find("goal invalid") != std::string::npos || m.reason.find("touches the apple at") != std::string::npos);
 }
 
 Eigen::Isometry3d ArmSkills::lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
@@ -1718,15 +1755,39 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   for (int iteration = 0; iteration <= config_.grasp.servo_iterations; ++iteration) {
     Motion m;
     Eigen::Isometry3d pre;
-    for (std::size_t a = 0; a < (iteration == 0 ? open_lines.size() : 1); ++a) {
-      if (iteration == 0) {
-        axis = open_lines[a].axis;
-        standoff = open_lines[a].standoff_m;
+    // The way to the pre-grasp pose keeps out of the neighbours whole: planned round their
+    // cores alone it swung the cup or the camera through their outer half, and they fell
+    // (orchard_row seeds 12-15 at 0f49023-8e7f075: 9 of the 43 apples lost in 12 runs went on
+    // pre-grasp moves, by gripper_link or camera_link, 52-1770 N). Every line so first; then
+    // round their cores on the lines they may have refused. The line in to the skin keeps out
+    // of the cores only: it must come near them.
+    const std::size_t lines = iteration == 0 ? open_lines.size() : 1;
+    const bool whole_first = keepsNeighboursWhole();
+    std::vector<bool> retry(lines, !whole_first);
+    std::string whole_refusal;
+    for (int pass = whole_first ? 0 : 1; pass < 2; ++pass) {
+      for (std::size_t a = 0; a < lines; ++a) {
+        if (pass == 1 && !retry[a]) continue;
+        if (iteration == 0) {
+          axis = open_lines[a].axis;
+          standoff = open_lines[a].standoff_m;
+        }
+        pre = lookAtPose(centre - axis * (radius + standoff), centre, reference);
+        if (iteration == 0) pre = turnedAboutToolAxis(pre, open_lines[a].roll);
+        const std::string what = std::string(pass == 1 && whole_first ? "pre-grasp round the neighbours' cores " : "pre-grasp ") +
+                                 fmt(pre.translation());
+        m = preGraspMove(pre, what, pass == 0);
+        if (m.ok || m.aborted || m.planned) break;
+        if (pass == 0 && refusedForTheNeighbours(m)) {
+          retry[a] = true;
+          if (whole_refusal.empty()) whole_refusal = m.reason;
+        }
       }
-      pre = lookAtPose(centre - axis * (radius + standoff), centre, reference);
-      if (iteration == 0) pre = turnedAboutToolAxis(pre, open_lines[a].roll);
-      m = moveToPose(pre, "pre-grasp " + fmt(pre.translation()));
-      if (m.ok || m.aborted || m.planned) break;
+      if (m.ok || m.aborted || m.planned || whole_refusal.empty()) break;
+      if (pass == 0) {
+        timings_ += (timings_.empty() ? "" : "; ") + std::string("pre-grasp round the neighbours whole refused on every line (first: ") +
+                    whole_refusal + ")";
+      }
     }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);

@@ -95,6 +95,12 @@ struct GraspSettings {
   /// placed neighbours are left out (their range is centimetres off), as are neighbours the arm
   /// already touches where it stands.
   double neighbour_core_share = 0.0;
+  /// The same neighbours as obstacles of the move to the pre-grasp pose, each a sphere of this
+  /// share of its radius (1: the whole apple). That move comes from outside, often by a detour,
+  /// and a cup that swings through the outer half of a neighbour knocks it off its stem. Where
+  /// the move is refused for a neighbour so kept out, it is planned round the cores alone
+  /// (neighbour_core_share). At or under neighbour_core_share, or 0: the cores throughout.
+  double pre_grasp_neighbour_share = 0.0;
 };
 
 /// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).

@@ -339,6 +339,15 @@ class ArmSkills {
   /// `keep_earlier`: the cores set before stay where `frame` shows nothing (neighbourCores).
   void setNeighbourCores(const PerceivedFrame& frame, const LocatedApple* target, bool keep_earlier = false);
   void clearNeighbourCores();
+  /// Whether the move to the pre-grasp pose keeps out of the neighbours whole
+  /// (grasp.pre_grasp_neighbour_share over neighbour_core_share, and cores set).
+  [[nodiscard]] bool keepsNeighboursWhole() const;
+  /// The move to an approach's pre-grasp pose `pre`, round the neighbours whole (`whole`) or
+  /// round their cores.
+  Motion preGraspMove(const Eigen::Isometry3d& pre, const std::string& what, bool whole);
+  /// Whether a move planned round the neighbours whole may have been refused for them (its goal
+  /// invalid, or a neighbour named), so that round their cores it may not be.
+  [[nodiscard]] static bool refusedForTheNeighbours(const Motion& m);
   /// Fuses the raw frame behind `frame` (the driver's newest, still at the same pose) into the
   /// wood map, its detections left out.
   void recordWood(const PerceivedFrame& frame);
@@ -427,6 +436,7 @@ class ArmSkills {
   std::vector<planning::ObstacleSphere> neighbour_cores_;
   std::uint64_t neighbour_revision_ = 0;
   std::uint64_t neighbour_applied_revision_ = 0;
+  bool neighbours_whole_ = false;  ///< the cores grown to pre_grasp_neighbour_share (preGraspMove)
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;

@@ -357,6 +357,21 @@ TEST(ArmConfigTest, NeighbourCoresAreOffByDefaultBoundedAndShippedForTheGraspArm
   }
 }
 
+TEST(ArmConfigTest, PreGraspMovesKeepOutOfTheNeighboursWholeOnlyWhereShipped) {
+  EXPECT_DOUBLE_EQ(parseArmConfig(kValid, "arm.yaml").grasp.pre_grasp_neighbour_share, 0.0);
+  EXPECT_DOUBLE_EQ(parseArmConfig(replaced("grasp: {", "grasp: {pre_grasp_neighbour_share: 1.2, "), "arm.yaml")
+                       .grasp.pre_grasp_neighbour_share,
+                   1.2);
+  for (const char* bad : {"-0.1", "2", "whole"}) {
+    const std::string e = errorOf(replaced("grasp: {", std::string("grasp: {pre_grasp_neighbour_share: ") + bad + ", "));
+    EXPECT_NE(e.find("grasp.pre_grasp_neighbour_share"), std::string::npos) << bad << ": " << e;
+  }
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  for (const char* file : {"grasp_arm.yaml", "grasp_arm_orchard_row.yaml"}) {
+    EXPECT_DOUBLE_EQ(loadArmConfig(dir / file).grasp.pre_grasp_neighbour_share, 1.0) << file;
+  }
+}
+
 TEST(ArmConfigTest, ConnectSettingsDefaultParseAndAreBounded) {
   const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
   EXPECT_DOUBLE_EQ(d.connect.sky_depth_m, 10.0);

@@ -552,6 +552,96 @@ TEST(ArmSkillsTest, AnApproachGoesRoundTheCoreOfAnAppleInTheCupsWayNotThroughIt)
   }
 }
 
+TEST(ArmSkillsTest, TheMoveToThePreGraspPoseKeepsOutOfTheNeighboursWholeTheLineInOnlyOutOfTheirCores) {
+  const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  const auto sealsOnA = [](const CameraPoseModel& poses) {
+    return [&poses](const core::JointVector6& q) {
+      const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+      const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
+      return std::abs(to_centre.norm() - 0.04) <= 0.012 && tcp.linear().col(2).dot(to_centre.normalized()) >= std::cos(0.35);
+    };
+  };
+  // A neighbour (4 cm in radius, as the fake measures every apple) beside the gripper where A's
+  // own pre-grasp move is 70 % of the way: 4 cm behind the tool point, 7 cm aside.
+  Rig alone;
+  const CameraPoseModel poses(alone.model, alone.config.world_T_base);
+  alone.perception.apples = {kAppleA};
+  alone.driver.seals = sealsOnA(poses);
+  ASSERT_TRUE(alone.skills.run(task).succeeded());
+  ASSERT_FALSE(alone.driver.trajectories.empty());
+  const planning::JointTrajectory& to_pre = alone.driver.trajectories.front();
+  const Eigen::Isometry3d passing = poses.worldTTcp(to_pre.sample(0.7 * to_pre.duration()).position);
+  const Eigen::Vector3d neighbour = passing.translation() - 0.04 * passing.linear().col(2) - 0.07 * passing.linear().col(0);
+  ASSERT_GT((neighbour - kAppleA).norm(), 0.1) << "the neighbour would be the target";
+
+  for (const double whole : {0.0, 1.0}) {
+    ArmConfig config = graspConfig();
+    config.grasp.neighbour_core_share = 0.5;
+    config.grasp.pre_grasp_neighbour_share = whole;
+    Rig rig(config);
+    rig.perception.apples = {kAppleA, neighbour};
+    rig.driver.seals = sealsOnA(poses);
+    const SkillOutcome outcome = rig.skills.run(task);
+    ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+    ASSERT_FALSE(rig.driver.trajectories.empty());
+    // How near the gripper's cylinder (radius 4 cm, from 1 cm to 16 cm behind the tool point)
+    // comes to the neighbour's skin on the move to the pre-grasp pose.
+    const planning::JointTrajectory& pre = rig.driver.trajectories.front();
+    double nearest = std::numeric_limits<double>::infinity();
+    for (int k = 0; k <= 200; ++k) {
+      const Eigen::Isometry3d tcp = poses.worldTTcp(pre.sample(pre.duration() * k / 200.0).position);
+      const Eigen::Vector3d z = tcp.linear().col(2);
+      const double along = std::clamp((neighbour - tcp.translation()).dot(z), -0.16, -0.01);
+      nearest = std::min(nearest, (tcp.translation() + along * z - neighbour).norm() - 0.04 - 0.04);
+    }
+    if (whole == 0.0) {
+      EXPECT_LT(nearest, -0.01) << "round the core alone the cup passes through the neighbour's outer half";
+    } else {
+      EXPECT_GT(nearest, -0.002) << "the cup passed inside the neighbour";
+      EXPECT_NE(rig.skills.motionTimings().find("1 neighbour(s) kept out whole"), std::string::npos) << rig.skills.motionTimings();
+    }
+  }
+}
+
+TEST(ArmSkillsTest, APreGraspPoseAmongTheNeighboursWholeIsReachedRoundTheirCores) {
+  ArmConfig config = graspConfig();
+  config.grasp.neighbour_core_share = 0.5;
+  config.grasp.pre_grasp_neighbour_share = 1.0;
+  const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  // A cluster: eight apples 9-16 cm from A's centre on the arm's side, none nearer another than
+  // 8 cm. Whole they leave no pre-grasp pose on any line; round their cores one is reached.
+  std::vector<Eigen::Vector3d> apples{kAppleA};
+  for (const Eigen::Vector3d& offset :
+       {Eigen::Vector3d(-0.0429, 0.0985, 0.0320), Eigen::Vector3d(-0.1537, -0.0249, -0.0074), Eigen::Vector3d(-0.0148, 0.1210, -0.0505),
+        Eigen::Vector3d(-0.0355, -0.0162, -0.0830), Eigen::Vector3d(-0.0880, 0.0361, -0.1363), Eigen::Vector3d(-0.0857, -0.0679, -0.0447),
+        Eigen::Vector3d(-0.0942, -0.1332, 0.0375), Eigen::Vector3d(-0.0173, 0.0862, 0.1438)}) {
+    apples.push_back(kAppleA + offset);
+  }
+  const auto run = [&](const ArmConfig& c, std::string& timings) {
+    Rig rig(c);
+    const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+    rig.perception.apples = apples;
+    rig.driver.seals = [&](const core::JointVector6& q) {
+      return std::abs((kAppleA - poses.worldTTcp(q).translation()).norm() - 0.04) <= 0.012;
+    };
+    const SkillOutcome outcome = rig.skills.run(task);
+    timings = rig.skills.motionTimings();
+    return outcome;
+  };
+  std::string timings;
+  const SkillOutcome outcome = run(config, timings);
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << timings;
+  EXPECT_NE(timings.find("8 neighbour(s) kept out whole"), std::string::npos) << timings;
+  EXPECT_NE(timings.find("pre-grasp round the neighbours whole refused on every line"), std::string::npos) << timings;
+  EXPECT_NE(timings.find("pre-grasp round the neighbours' cores "), std::string::npos) << timings;
+
+  // Kept out whole all the way in, the same apple has no approach.
+  ArmConfig whole_only = config;
+  whole_only.grasp.neighbour_core_share = 1.0;
+  std::string refused_timings;
+  EXPECT_FALSE(run(whole_only, refused_timings).succeeded()) << refused_timings;
+}
+
 TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanLocated) {
   ArmConfig config = graspConfig();
   config.grasp.seal_search_m = 0.03;
