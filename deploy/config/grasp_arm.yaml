@@ -70,6 +70,8 @@ grasp:
   seal_search_m: 0.03             # no seal at the contact pose: creep up to 3 cm along the approach (pinhole range errors)
   neighbour_core_share: 0.5      # the cup goes round the apples beside its target (their inner half), not through them
   pre_grasp_neighbour_share: 1.0 # the move to the pre-grasp pose goes round them whole (their cores where whole leaves no pose)
+  known_apple_share: 1.0         # the graph's apples are obstacles of every move (the arm's own wrist, forearm and upper arm knocked them off)
+  known_apple_clearance_m: 0.15  # but those within this of the apple approached or held: the approach's own looks place them
 
 heartbeat_hz: 4
 status_hz: 2

@@ -358,7 +358,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
     r.checkKeys(g, "grasp.", {"target_gate_m", "standoff_m", "contact_offset_m", "pull_back_m", "retreat_m",
                               "servo_iterations", "servo_converged_m", "grip_timeout_s", "seal_search_m",
                               "feel_speed_m_s", "min_apple_diameter_m", "neighbour_core_share",
-                              "pre_grasp_neighbour_share"});
+                              "pre_grasp_neighbour_share", "known_apple_share", "known_apple_clearance_m"});
     GraspSettings& s = c.grasp;
     s.target_gate_m = r.number(g, "target_gate_m", "grasp.target_gate_m", s.target_gate_m, 0.0, 0.5, true);
     s.standoff_m = r.number(g, "standoff_m", "grasp.standoff_m", s.standoff_m, 0.03, 0.5);
@@ -377,6 +377,9 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         r.number(g, "neighbour_core_share", "grasp.neighbour_core_share", s.neighbour_core_share, 0.0, 1.0);
     s.pre_grasp_neighbour_share = r.number(g, "pre_grasp_neighbour_share", "grasp.pre_grasp_neighbour_share",
                                            s.pre_grasp_neighbour_share, 0.0, 1.5);
+    s.known_apple_share = r.number(g, "known_apple_share", "grasp.known_apple_share", s.known_apple_share, 0.0, 1.5);
+    s.known_apple_clearance_m = r.number(g, "known_apple_clearance_m", "grasp.known_apple_clearance_m",
+                                         s.known_apple_clearance_m, 0.0, 1.0);
   }
   if (const YAML::Node k = r.map(root, "connect", "connect")) {
     r.checkKeys(k, "connect.", {"max_candidates", "start_search_m", "foliage_give_m", "sky_depth_m",

@@ -532,8 +532,20 @@ std::string wholeNeighbourName(const std::string& core_name) {
 }
 }  // namespace
 
+void ArmSkills::setKnownApples(std::vector<KnownApple> apples) {
+  std::erase_if(apples, [](const KnownApple& a) { return !a.centre.allFinite() || !(a.diameter_m > 0.0) || !std::isfinite(a.diameter_m); });
+  {
+    const std::lock_guard<std::mutex> lock(known_mutex_);
+    known_apples_ = std::move(apples);
+  }
+  ++known_revision_;
+}
+
 void ArmSkills::updateWoodObstacles() {
-  const bool cores_changed = neighbour_applied_revision_ != neighbour_revision_;
+  const std::uint64_t known_revision = known_revision_.load();
+  const bool cores_changed = neighbour_applied_revision_ != neighbour_revision_ ||
+                             (config_.grasp.known_apple_share > 0.0 &&
+                              (known_applied_revision_ != known_revision || known_applied_target_ != known_target_));
   if (!wood_map_ && !cores_changed) return;
   // Where the arm stands is free, whatever a reading said: else the planner refuses to start.
   // So is where the apple it holds is (orchard_row seed 12: a PLACE whose start had the held
@@ -578,6 +590,19 @@ void ArmSkills::updateWoodObstacles() {
     }
     obstacles.spheres.push_back(std::move(core));
   }
+  std::size_t known = 0;
+  if (config_.grasp.known_apple_share > 0.0) {
+    const std::lock_guard<std::mutex> lock(known_mutex_);
+    for (const KnownApple& a : known_apples_) {
+      if (known_target_ && (a.centre - *known_target_).norm() < config_.grasp.known_apple_clearance_m) continue;
+      planning::ObstacleSphere sphere;
+      sphere.centre = a.centre;
+      sphere.radius = 0.5 * a.diameter_m * config_.grasp.known_apple_share;
+      sphere.name = "the known apple at " + fmt(a.centre);
+      obstacles.spheres.push_back(std::move(sphere));
+      ++known;
+    }
+  }
   const auto began = std::chrono::steady_clock::now();
   checker_.setObstacles(obstacles);
   // A core the arm already reaches into where it stands (the camera beside a neighbour at the
@@ -593,8 +618,14 @@ void ArmSkills::updateWoodObstacles() {
     checker_.setObstacles(obstacles);
   }
   const double build_ms = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
-  const std::size_t cores = obstacles.spheres.size() - fixed_spheres;
+  known = static_cast<std::size_t>(std::count_if(obstacles.spheres.begin() + static_cast<std::ptrdiff_t>(fixed_spheres),
+                                                 obstacles.spheres.end(), [](const planning::ObstacleSphere& c) {
+                                                   return c.name.starts_with("the known apple at");
+                                                 }));
+  const std::size_t cores = obstacles.spheres.size() - fixed_spheres - known;
   wood_applied_ = true;
+  known_applied_revision_ = known_revision;
+  known_applied_target_ = known_target_;
   wood_applied_revision_ = wood_map_ ? wood_map_->revision() : 0;
   wood_applied_target_ = wood_target_;
   felt_applied_ = felt_in;
@@ -604,6 +635,7 @@ void ArmSkills::updateWoodObstacles() {
   t << std::fixed << (timings_.empty() ? "" : "; ");
   if (wood_map_) t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "") << (cores > 0 ? ", " : "");
   if (cores > 0) t << cores << (neighbours_whole_ ? " neighbour(s) kept out whole" : " neighbour core(s)");
+  if (known > 0) t << (wood_map_ || cores > 0 ? ", " : "") << known << " known apple(s)";
   t << " (octree " << build_ms << " ms)";
   timings_ += t.str();
 }
@@ -1300,6 +1332,8 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target
                  : task.kind == SkillKind::kPlace           ? held_centre_
                                                             : std::nullopt;
+  // The known apples near the one approached or held are the approach's own looks' to place.
+  known_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target : held_centre_;
   // A MOVE_ALONG takes the owed way back into its first leg; everything else begins where the
   // arm would stand had PLACE walked it (a PLACE or an approach from the fold would reach into
   // the tree from the wrong place; a scan's views were chosen from the node).

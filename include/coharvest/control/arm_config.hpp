@@ -101,6 +101,14 @@ struct GraspSettings {
   /// the move is refused for a neighbour so kept out, it is planned round the cores alone
   /// (neighbour_core_share). At or under neighbour_core_share, or 0: the cores throughout.
   double pre_grasp_neighbour_share = 0.0;
+  /// The apples in the coordinator's graph (red and blue nodes, rt/coordinator/graph_snapshot)
+  /// as obstacles of the arm's moves, each a sphere of this share of its estimated radius: what
+  /// no camera of this move looks at, the graph remembers. 0: off.
+  double known_apple_share = 0.0;
+  /// Known apples within this of the apple approached or held are left to the approach's own
+  /// looks (neighbour_core_share, pre_grasp_neighbour_share): the cup must come near them, and
+  /// the graph's place for them is centimetres off the look's.
+  double known_apple_clearance_m = 0.15;
 };
 
 /// The Search arm's answer to a path request (Heuristic Positioning + In-Image RRT-Connect).

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -133,6 +134,12 @@ struct ScanView {
 /// Every motion is a joint-space move checked by ArmCollisionChecker (ground, self) through
 /// JointSpacePlanner, time-parameterized within the URDF limits; a move that cannot be checked
 /// fails with the reason and sends nothing.
+/// An apple the coordinator's graph holds (world frame, m).
+struct KnownApple {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double diameter_m = 0.0;
+};
+
 class ArmSkills {
  public:
   using ObservationSink = std::function<void(const ViewpointObservation&)>;
@@ -156,6 +163,11 @@ class ArmSkills {
   /// connect() hands each In-Image RRT-Connect attempt to `sink` as a picture of the frame it
   /// planned on (drawInImageAttempt), named connect_<request id>_<candidate>. None by default.
   void setConnectPictureSink(PictureSink sink) { connect_pictures_ = std::move(sink); }
+
+  /// Any thread: the apples the coordinator's graph holds now (grasp.known_apple_share); the
+  /// next motion planned takes them. Entries with a non-finite centre or a diameter that is not
+  /// positive are left out.
+  void setKnownApples(std::vector<KnownApple> apples);
 
   /// Any thread: the running command stops the arm and ends kAborted. Sticky until clearAbort().
   void requestAbort() { abort_.store(true); }
@@ -437,6 +449,15 @@ class ArmSkills {
   std::uint64_t neighbour_revision_ = 0;
   std::uint64_t neighbour_applied_revision_ = 0;
   bool neighbours_whole_ = false;  ///< the cores grown to pre_grasp_neighbour_share (preGraspMove)
+  /// setKnownApples' latest list (any thread, under known_mutex_) and its revision; the control
+  /// thread applies it in updateWoodObstacles, round known_target_.
+  std::mutex known_mutex_;
+  std::vector<KnownApple> known_apples_;
+  std::atomic<std::uint64_t> known_revision_{0};
+  std::uint64_t known_applied_revision_ = 0;
+  /// The apple the running command approaches or holds: the known apples near it are left out.
+  std::optional<Eigen::Vector3d> known_target_;
+  std::optional<Eigen::Vector3d> known_applied_target_;
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;

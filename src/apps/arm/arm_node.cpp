@@ -131,6 +131,13 @@ struct ArmNode::Impl {
     estop_sub = std::make_unique<transport::Subscriber<m::EmergencyStop>>(
         participant, transport::topics::emergencyStop(), QosClass::kReliable, queue,
         [this](m::EmergencyStop&& e) { onEmergencyStop(e); });
+    if (config.grasp.known_apple_share > 0.0) {
+      // The graph is the system's memory of where apples hang: every move keeps out of them,
+      // not only the approach's (its camera sees the few round its target).
+      graph_sub = std::make_unique<transport::Subscriber<m::GraphSnapshot>>(
+          participant, transport::topics::graphSnapshot(), QosClass::kLatched, queue,
+          [this](m::GraphSnapshot&& g) { onGraph(g); });
+    }
     if (!options.connect_picture_dir.empty()) enableConnectPictures(options.connect_picture_dir);
     if (role == ArmRole::kSearch) {
       proposal_pub = std::make_unique<transport::Publisher<m::PathProposal>>(participant, transport::topics::pathProposal(),
@@ -303,6 +310,21 @@ struct ArmNode::Impl {
   }
 
   // ------------------------------------------------------------------ inputs (main thread)
+  void onGraph(const m::GraphSnapshot& g) {
+    std::vector<control::KnownApple> apples;
+    for (const m::GraphNode& n : g.nodes()) {
+      if (n.type() != m::GRAPH_NODE_TYPE_RED_APPLE && n.type() != m::GRAPH_NODE_TYPE_BLUE_APPLE) continue;
+      apples.push_back({vec(n.position()), n.estimated_diameter()});
+    }
+    if (!graph_taken) {
+      log("took the coordinator's graph (revision " + std::to_string(g.revision()) + ", " + std::to_string(apples.size()) +
+          " apple(s)): its apples are obstacles of every move, but within grasp.known_apple_clearance_m of the apple "
+          "approached or held; each motion's entry says how many");
+      graph_taken = true;
+    }
+    skills.setKnownApples(std::move(apples));
+  }
+
   void onCommand(const m::ArmCommand& c) {
     if (c.arm() != message_arm) {
       log("ignored command " + std::to_string(c.command_id()) + ": addressed to the other arm");
@@ -594,6 +616,8 @@ struct ArmNode::Impl {
   std::uint64_t last_taken_id = 0;  ///< main thread only (onCommand, onPathRequest)
   std::unique_ptr<transport::Subscriber<m::EmergencyStop>> estop_sub;
   std::unique_ptr<transport::Subscriber<m::PathRequest>> request_sub;
+  std::unique_ptr<transport::Subscriber<m::GraphSnapshot>> graph_sub;  ///< grasp.known_apple_share > 0
+  bool graph_taken = false;  ///< main thread: a graph snapshot has come (logged once)
 
   std::mutex mutex;
   std::condition_variable wake;

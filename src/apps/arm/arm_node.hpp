@@ -14,7 +14,8 @@
 //   and end, and at status_hz), rt/grasp_arm|search_arm/heartbeat, rt/search/path_proposal
 //   (Search arm); through the driver rt/<arm>/joint_trajectory, joint_command (holds),
 //   gripper_command.
-// Reads: rt/<arm>/command, rt/estop, rt/search/path_request (Search arm); through the driver
+// Reads: rt/<arm>/command, rt/estop, rt/search/path_request (Search arm),
+//   rt/coordinator/graph_snapshot (grasp.known_apple_share > 0); through the driver
 //   rt/<arm>/joint_states, camera/rgbd, gripper_state, rt/sim/clock.
 
 #include <atomic>

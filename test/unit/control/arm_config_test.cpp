@@ -372,6 +372,24 @@ TEST(ArmConfigTest, PreGraspMovesKeepOutOfTheNeighboursWholeOnlyWhereShipped) {
   }
 }
 
+TEST(ArmConfigTest, TheGraphsApplesAreObstaclesOnlyWhereShippedAndRoundTheTargetLeftOut) {
+  const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
+  EXPECT_DOUBLE_EQ(d.grasp.known_apple_share, 0.0);
+  EXPECT_DOUBLE_EQ(d.grasp.known_apple_clearance_m, 0.15);
+  const ArmConfig set = parseArmConfig(
+      replaced("grasp: {", "grasp: {known_apple_share: 0.8, known_apple_clearance_m: 0.2, "), "arm.yaml");
+  EXPECT_DOUBLE_EQ(set.grasp.known_apple_share, 0.8);
+  EXPECT_DOUBLE_EQ(set.grasp.known_apple_clearance_m, 0.2);
+  EXPECT_NE(errorOf(replaced("grasp: {", "grasp: {known_apple_share: -1, ")).find("grasp.known_apple_share"), std::string::npos);
+  EXPECT_NE(errorOf(replaced("grasp: {", "grasp: {known_apple_clearance_m: near, ")).find("grasp.known_apple_clearance_m"),
+            std::string::npos);
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  for (const char* file : {"grasp_arm.yaml", "grasp_arm_orchard_row.yaml"}) {
+    EXPECT_DOUBLE_EQ(loadArmConfig(dir / file).grasp.known_apple_share, 1.0) << file;
+  }
+  EXPECT_DOUBLE_EQ(loadArmConfig(dir / "search_arm.yaml").grasp.known_apple_share, 0.0);
+}
+
 TEST(ArmConfigTest, ConnectSettingsDefaultParseAndAreBounded) {
   const ArmConfig d = parseArmConfig(kValid, "arm.yaml");
   EXPECT_DOUBLE_EQ(d.connect.sky_depth_m, 10.0);

@@ -642,6 +642,77 @@ TEST(ArmSkillsTest, APreGraspPoseAmongTheNeighboursWholeIsReachedRoundTheirCores
   EXPECT_FALSE(run(whole_only, refused_timings).succeeded()) << refused_timings;
 }
 
+TEST(ArmSkillsTest, AMoveAlongGoesRoundTheApplesTheGraphKnowsButNotRoundTheOneItIsAfter) {
+  // A 25 cm move along the row, an apple the graph holds (4 cm in radius) on the cup's way half
+  // way along it, out of the camera's sight.
+  const auto run = [](double share, const std::vector<KnownApple>& known, std::string& timings) {
+    ArmConfig config = graspConfig();
+    config.grasp.known_apple_share = share;
+    Rig rig(config);
+    rig.skills.setKnownApples(known);
+    const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+    const Eigen::Vector3d start = poses.worldTTcp(rig.config.initial_q).translation();
+    const Eigen::Vector3d w1 = start + Eigen::Vector3d(0.0, 0.25, 0.0);
+    const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {w1}, std::nullopt, 0.0});
+    timings = rig.skills.motionTimings();
+    EXPECT_TRUE(outcome.succeeded()) << outcome.reason << " | " << timings;
+    // How near the gripper's cylinder (radius 4 cm, 1-16 cm behind the tool point) comes to
+    // the known apple's skin.
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const planning::JointTrajectory& t : rig.driver.trajectories) {
+      for (int k = 0; k <= 200; ++k) {
+        const Eigen::Isometry3d tcp = poses.worldTTcp(t.sample(t.duration() * k / 200.0).position);
+        const Eigen::Vector3d z = tcp.linear().col(2);
+        const Eigen::Vector3d c = known.front().centre;
+        const double along = std::clamp((c - tcp.translation()).dot(z), -0.16, -0.01);
+        nearest = std::min(nearest, (tcp.translation() + along * z - c).norm() - 0.04 - 0.5 * known.front().diameter_m);
+      }
+    }
+    return nearest;
+  };
+  Rig probe;
+  const CameraPoseModel poses(probe.model, probe.config.world_T_base);
+  const Eigen::Isometry3d at_start = poses.worldTTcp(probe.config.initial_q);
+  const Eigen::Vector3d half_way = at_start.translation() + Eigen::Vector3d(0.0, 0.125, 0.0) - 0.08 * at_start.linear().col(2);
+  const std::vector<KnownApple> known{{half_way, 0.08}};
+  std::string timings;
+  EXPECT_LT(run(0.0, known, timings), -0.02) << "off, the cup goes through it";
+  EXPECT_EQ(timings.find("known apple"), std::string::npos) << timings;
+  EXPECT_GT(run(1.0, known, timings), -0.002) << "the cup passed inside the apple the graph holds";
+  EXPECT_NE(timings.find("1 known apple(s)"), std::string::npos) << timings;
+  // A bad entry is left out, not an obstacle.
+  EXPECT_GT(run(1.0, {known.front(), {Eigen::Vector3d(std::nan(""), 0.0, 1.0), 0.08}, {half_way, 0.0}}, timings), -0.002);
+  EXPECT_NE(timings.find("1 known apple(s)"), std::string::npos) << timings;
+}
+
+TEST(ArmSkillsTest, TheApproachLeavesTheKnownApplesNearItsTargetToItsOwnLooks) {
+  ArmConfig config = graspConfig();
+  config.grasp.known_apple_share = 1.0;
+  Rig rig(config);
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = [&](const core::JointVector6& q) {
+    return std::abs((kAppleA - poses.worldTTcp(q).translation()).norm() - 0.04) <= 0.012;
+  };
+  // The graph's A, 2 cm nearer the camera than the look's, and an apple 10 cm in front of it:
+  // the approach's own looks place those. 40 cm off, one its moves keep out of.
+  const Eigen::Vector3d towards_camera = (poses.worldTCamera(config.initial_q).translation() - kAppleA).normalized();
+  const Eigen::Vector3d front = kAppleA + 0.10 * towards_camera;
+  rig.skills.setKnownApples({{kAppleA + 0.02 * towards_camera, 0.08}, {front, 0.08}, {kAppleA + Eigen::Vector3d(0.0, 0.0, 0.4), 0.08}});
+  const SkillOutcome outcome = rig.skills.run(ArmTask{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  EXPECT_NE(rig.skills.motionTimings().find("1 known apple(s)"), std::string::npos) << rig.skills.motionTimings();
+
+  // With no clearance round the target all three are obstacles.
+  config.grasp.known_apple_clearance_m = 0.0;
+  Rig hemmed(config);
+  hemmed.perception.apples = {kAppleA};
+  hemmed.driver.seals = rig.driver.seals;
+  hemmed.skills.setKnownApples({{kAppleA + 0.02 * towards_camera, 0.08}, {front, 0.08}, {kAppleA + Eigen::Vector3d(0.0, 0.0, 0.4), 0.08}});
+  (void)hemmed.skills.run(ArmTask{7, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08});
+  EXPECT_NE(hemmed.skills.motionTimings().find("3 known apple(s)"), std::string::npos) << hemmed.skills.motionTimings();
+}
+
 TEST(ArmSkillsTest, ApproachCreepsAlongTheAxisUntilTheCupSealsOnASkinDeeperThanLocated) {
   ArmConfig config = graspConfig();
   config.grasp.seal_search_m = 0.03;
