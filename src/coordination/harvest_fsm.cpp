@@ -641,6 +641,11 @@ void HarvestCoordinator::act(ArmRole arm, Action action, const CommandReport* re
     case Action::kRecoverAndRetry:
       if (target_ != kNoNode) {
         ++arm_state_failures_[target_];
+        if (report != nullptr && report->reason.starts_with("waypoint 1/") &&
+            report->reason.find(": no path found") != std::string::npos && target_path_.size() >= 2) {
+          const std::pair<NodeId, NodeId> leg{std::min(target_path_[0], target_path_[1]), std::max(target_path_[0], target_path_[1])};
+          if (++first_leg_refusals_[leg] >= 2) blocked_legs_.insert(leg);
+        }
       }
       act(arm, Action::kSendMoveToLastNode, report, now_s, out);
       return;

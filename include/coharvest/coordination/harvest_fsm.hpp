@@ -327,6 +327,11 @@ class HarvestCoordinator {
   /// camera had mapped there, and would meet it again (orchard_row seed 14: two short legs blocked
   /// 15 times in 90 s, 38 collisions in the run, no pick). Targets whose path takes one are not chosen.
   std::set<std::pair<planning::NodeId, planning::NodeId>> blocked_legs_;
+  /// Per first leg of a MOVE_ALONG (node pair, lower id first): how often it could not be planned
+  /// ("waypoint 1/N: ... no path found") and the arm was sent back to its node to try again. At 2
+  /// the leg joins blocked_legs_: the retries are per apple, and a leg on every apple's path was
+  /// tried 16 times in 110 s (orchard_row seed 14 at db7733a, wood felt by the upper arm across it).
+  std::map<std::pair<planning::NodeId, planning::NodeId>, int> first_leg_refusals_;
   /// Green nodes a MOVE_ALONG found no free pose at any more (unreachableWaypointOf): paths go
   /// round them (orchard_row seed 12: one such node on every path, 12 apples abandoned in 1 s,
   /// each after two failed traversals). Not journalled.

@@ -270,6 +270,28 @@ TEST_F(HarvestFsmTest, ALegAMoveWasBlockedOnIsNotTravelledAgain) {
   EXPECT_EQ(coordinator_->currentTarget(), 2U);
 }
 
+TEST_F(HarvestFsmTest, AFirstLegThatCannotBePlannedTwiceIsGoneRound) {
+  pickAThenHeadForBByThePlannersPath();
+  ASSERT_EQ(coordinator_->currentTarget(), 2U);
+  const std::string reason =
+      "waypoint 1/3 (0.100, 0.600, 0.600): no path found (the straight move collides and RRT-Connect found no path within "
+      "5000 iterations)";
+  ASSERT_TRUE(isArmStateFailure(reason)) << "the arm's state: tried again from its node";
+  const auto to_b = [&] {
+    return std::count_if(arms_.grasp.begin(), arms_.grasp.end(),
+                         [](const CommandRequest& c) { return c.kind == CommandKind::kMoveAlong && c.target == 2U; });
+  };
+  answer(ArmRole::kGrasp, failedAsTheArmSays(reason));
+  answer(ArmRole::kGrasp, ok());  // back at its node
+  ASSERT_EQ(to_b(), 2) << "tried again once";
+  answer(ArmRole::kGrasp, failedAsTheArmSays(reason));
+  answer(ArmRole::kGrasp, ok());
+  // The same leg refused twice: B's only way goes through it, so B waits; it is not given up on.
+  EXPECT_EQ(to_b(), 2);
+  EXPECT_NE(coordinator_->currentTarget(), 2U);
+  EXPECT_EQ(journal_->progress().abandoned.count(2), 0U);
+}
+
 TEST_F(HarvestFsmTest, AWaypointWithNoFreePoseLeftIsGoneRoundAndNotCountedAgainstTheApple) {
   pickAThenHeadForBByThePlannersPath();
   ASSERT_EQ(coordinator_->currentTarget(), 2U);
