@@ -232,6 +232,9 @@ void JointSpacePlannerConfig::validate() const {
   if (!(search_density > 0.0 && search_density <= 1.0)) {
     throw std::invalid_argument(fieldError("JointSpacePlannerConfig.search_density", search_density, "in (0, 1]"));
   }
+  if (partial_shortcut_checks < 0) {
+    throw std::invalid_argument(fieldError("JointSpacePlannerConfig.partial_shortcut_checks", partial_shortcut_checks, "0 or more"));
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1041,6 +1044,20 @@ MoveResult JointSpacePlanner::planToJoints(const ArmCollisionChecker& checker, c
     result.status = MoveStatus::kValidationFailed;
     result.reason = std::move(refused);
     return result;
+  }
+  if (path.size() > 2 && config_.partial_shortcut_checks > 0) {
+    // Joins are asked about coarsely first (most fail there, fast), then at the full density,
+    // so the path stays one that the dense check passes.
+    const auto segment_s = [&](const core::JointVector6& a, const core::JointVector6& b) {
+      return (a - b).cwiseAbs().maxCoeff() <= 0.0 ? 0.0
+                                                  : timeParameterize({a, b}, velocity_limits_, config_.acceleration_limit).duration();
+    };
+    path = internal::shortcutPartially(
+        std::move(path),
+        [&](const core::JointVector6& a, const core::JointVector6& b) {
+          return checker.motionIsFree(a, b, config_.search_density) && checker.checkMotion(a, b).valid;
+        },
+        segment_s, config_.partial_shortcut_checks);
   }
   result.status = MoveStatus::kPlanned;
   result.path = std::move(path);

@@ -247,6 +247,10 @@ struct JointSpacePlannerConfig {
   /// dense checks took 40-70 s for one move around mapped wood (20 mm voxels, which a 16 mm step
   /// does not jump). 1: every check dense, as before.
   double search_density = 0.25;
+  /// After the greedy vertex shortcuts, at most this many partial shortcuts are asked about
+  /// (internal::shortcutPartially): a detour's every vertex is a stop, so on orchard_row its
+  /// moves took 5-14 s where the arm travels a metre. 0: none.
+  int partial_shortcut_checks = 24;
 
   /// Throws std::invalid_argument naming the field and the valid range.
   void validate() const;

@@ -197,6 +197,34 @@ TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
   for (std::size_t i = 0; i < again.path.size(); ++i) EXPECT_TRUE(again.path[i].isApprox(result.path[i]));
 }
 
+TEST_F(JointSpacePlannerTest, PartialShortcutsMakeADetourQuickerAndKeepItFree) {
+  WorldObstacles obstacles;
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
+  JointSpacePlannerConfig greedy_only;
+  greedy_only.partial_shortcut_checks = 0;
+  const JointSpacePlanner plain(model_, greedy_only);
+  const JointSpacePlanner shortcut(model_);
+  double plain_s = 0.0;
+  double shortcut_s = 0.0;
+  for (std::uint32_t seed = 1; seed <= 8; ++seed) {
+    const MoveResult a = plain.planToJoints(checker, left_, right_, seed);
+    const MoveResult b = shortcut.planToJoints(checker, left_, right_, seed);
+    ASSERT_TRUE(a.planned()) << a.reason;
+    ASSERT_TRUE(b.planned()) << b.reason;
+    EXPECT_LE(b.trajectory.duration(), a.trajectory.duration() + 1e-9) << "seed " << seed;
+    EXPECT_TRUE(b.path.front().isApprox(left_));
+    EXPECT_TRUE(b.path.back().isApprox(right_));
+    expectPathValid(checker, b.path, 10.0);
+    plain_s += a.trajectory.duration();
+    shortcut_s += b.trajectory.duration();
+  }
+  EXPECT_LT(shortcut_s, plain_s - 0.1) << "greedy only " << plain_s << " s, with partial shortcuts " << shortcut_s << " s";
+  greedy_only.partial_shortcut_checks = -1;
+  EXPECT_THROW(greedy_only.validate(), std::invalid_argument);
+}
+
 TEST_F(JointSpacePlannerTest, AMovesOwnIterationCapStopsTheSearchEarlierThanTheConfigsButNeverLater) {
   WorldObstacles obstacles;
   const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
