@@ -906,7 +906,11 @@ ArmSkills::Motion ArmSkills::execute(const planning::MoveResult& move, const cor
         t.precision(2);
         t << std::fixed << (timings_.empty() ? "" : "; ") << what.substr(0, what.find(" (")) << " " << duration << "/"
           << driver_.now() - start << " s";
-        if (plan_s_ >= 0.0) t << " (plan " << std::setprecision(0) << 1000.0 * plan_s_ << " ms)";
+        // A detour's straight segments each start and end at rest: how many says what its time went on.
+        if (plan_s_ >= 0.0) {
+          t << " (plan " << std::setprecision(0) << 1000.0 * plan_s_ << " ms"
+            << (move.path.size() > 2 ? ", " + std::to_string(move.path.size() - 1) + " segments" : std::string()) << ")";
+        }
         timings_ += t.str();
         return m;
       }
@@ -1237,6 +1241,16 @@ std::size_t ArmSkills::publishAtViewpoint(const PerceivedFrame& frame) {
       return a.pinhole_reason == perception::PinholeReason::kInconsistentDepth;
     }));
   }
+  // The apples in the harvest bin are picked ones, and those on the ground fell: as nodes they
+  // sent the Grasp arm to pick from the bin (orchard_row seeds 14 and 15: up to 9 approaches a
+  // run to apples at z 0.15-0.19 m, the bin's top at 0.3 m, one 17 s).
+  v.off_tree_left_out = static_cast<int>(std::erase_if(v.frame.apples, [this](const LocatedApple& a) {
+    const double r = 0.5 * std::max(a.diameter_m, 0.0);
+    if (a.position_world.z() < 2.0 * r) return true;
+    return std::any_of(config_.fixed_boxes.begin(), config_.fixed_boxes.end(), [&](const ArmConfig::FixedBox& b) {
+      return ((a.position_world - b.centre).cwiseAbs() - 0.5 * b.size).maxCoeff() <= r;
+    });
+  }));
   v.at_viewpoint = true;
   v.viewpoint_position = poses_.worldTTcp(frame.joints).translation();
   if (const auto g = driver_.gripper(); g && g->holding) {

@@ -62,6 +62,9 @@ struct ViewpointObservation {
   Eigen::Vector3d viewpoint_position = Eigen::Vector3d::Zero();  ///< TCP, world
   /// Partly hidden apples taken out of `frame` (detector.publish_occluded_pinhole false).
   int occluded_left_out = 0;
+  /// Apples taken out of `frame` that lie in or on a fixed box (the harvest bin: apples already
+  /// picked) or on the ground (fallen): none hangs on the tree.
+  int off_tree_left_out = 0;
 };
 
 /// What a ConnectTask produced, for rt/search/path_proposal.

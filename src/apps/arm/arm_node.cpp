@@ -273,6 +273,9 @@ struct ArmNode::Impl {
       s << "; " << v.occluded_left_out << " partly hidden left out (depth fits no apple, pinhole range unreliable; "
         << "detector.publish_occluded_pinhole)";
     }
+    if (v.off_tree_left_out > 0) {
+      s << "; " << v.off_tree_left_out << " left out in or on the harvest bin (fixed_boxes) or on the ground";
+    }
     log(s.str());
   }
 

@@ -304,6 +304,29 @@ TEST(ArmSkillsTest, MoveAlongPublishesEachWaypointAsAViewpointEvenWithoutApples)
   EXPECT_GT(tcp.linear().col(2).dot((kAppleA - w2).normalized()), 0.999);
 }
 
+TEST(ArmSkillsTest, ApplesInTheHarvestBinOrOnTheGroundAreNoObservations) {
+  ArmConfig config = graspConfig();
+  ArmConfig::FixedBox bin;
+  bin.name = "the harvest bin";
+  bin.centre = Eigen::Vector3d(-0.40, -0.60, 0.15);
+  bin.size = Eigen::Vector3d(0.4, 0.3, 0.3);
+  config.fixed_boxes = {bin};
+  Rig rig(config);
+  // A hanging, one lying in the bin (its centre 4 cm under the top), one on its top, one fallen
+  // to the ground beside the tree, and one hanging 10 cm over the bin's top.
+  rig.perception.apples = {kAppleA, Eigen::Vector3d(-0.40, -0.60, 0.26), Eigen::Vector3d(-0.35, -0.55, 0.335),
+                           Eigen::Vector3d(0.1, -0.3, 0.04), Eigen::Vector3d(-0.40, -0.60, 0.44)};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  const Eigen::Vector3d w1 = poses.worldTTcp(rig.config.initial_q).translation() + Eigen::Vector3d(0.03, 0.0, 0.03);
+  ASSERT_TRUE(rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {w1}, std::nullopt, 0.0}).succeeded());
+  ASSERT_EQ(rig.observations.size(), 1U);
+  const std::vector<LocatedApple>& published = rig.observations[0].frame.apples;
+  ASSERT_EQ(published.size(), 2U);
+  EXPECT_LT((published[0].position_world - kAppleA).norm(), 1e-9);
+  EXPECT_LT((published[1].position_world - Eigen::Vector3d(-0.40, -0.60, 0.44)).norm(), 1e-9);
+  EXPECT_EQ(rig.observations[0].off_tree_left_out, 3);
+}
+
 TEST(ArmSkillsTest, MoveAlongWithAnAppleInTheCupPublishesItsViewpointsButNoApples) {
   // Carried back to a node to be placed from there: the held apple fills the view and hangs on
   // no tree, so nothing this look locates may become a node.
@@ -552,6 +575,16 @@ TEST(ArmSkillsTest, AnApproachGoesRoundTheCoreOfAnAppleInTheCupsWayNotThroughIt)
   }
 }
 
+// How far `centre` lies from the gripper's cylinder at `tcp` (radius 4 cm, from 16 cm to 1 cm
+// behind the tool point, models/ur5/ur5.urdf), less `radius`: < 0 where a sphere there overlaps it.
+double gripperClearance(const Eigen::Isometry3d& tcp, const Eigen::Vector3d& centre, double radius) {
+  const Eigen::Vector3d z = tcp.linear().col(2);
+  const double t = (centre - tcp.translation()).dot(z);
+  const double axial = t - std::clamp(t, -0.16, -0.01);
+  const double radial = std::max(0.0, (centre - tcp.translation() - t * z).norm() - 0.04);
+  return std::hypot(axial, radial) - radius;
+}
+
 TEST(ArmSkillsTest, TheMoveToThePreGraspPoseKeepsOutOfTheNeighboursWholeTheLineInOnlyOutOfTheirCores) {
   const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
   const auto sealsOnA = [](const CameraPoseModel& poses) {
@@ -584,15 +617,11 @@ TEST(ArmSkillsTest, TheMoveToThePreGraspPoseKeepsOutOfTheNeighboursWholeTheLineI
     const SkillOutcome outcome = rig.skills.run(task);
     ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
     ASSERT_FALSE(rig.driver.trajectories.empty());
-    // How near the gripper's cylinder (radius 4 cm, from 1 cm to 16 cm behind the tool point)
-    // comes to the neighbour's skin on the move to the pre-grasp pose.
+    // How near the gripper's cylinder comes to the neighbour's skin on the move to the pre-grasp pose.
     const planning::JointTrajectory& pre = rig.driver.trajectories.front();
     double nearest = std::numeric_limits<double>::infinity();
     for (int k = 0; k <= 200; ++k) {
-      const Eigen::Isometry3d tcp = poses.worldTTcp(pre.sample(pre.duration() * k / 200.0).position);
-      const Eigen::Vector3d z = tcp.linear().col(2);
-      const double along = std::clamp((neighbour - tcp.translation()).dot(z), -0.16, -0.01);
-      nearest = std::min(nearest, (tcp.translation() + along * z - neighbour).norm() - 0.04 - 0.04);
+      nearest = std::min(nearest, gripperClearance(poses.worldTTcp(pre.sample(pre.duration() * k / 200.0).position), neighbour, 0.04));
     }
     if (whole == 0.0) {
       EXPECT_LT(nearest, -0.01) << "round the core alone the cup passes through the neighbour's outer half";
@@ -656,16 +685,12 @@ TEST(ArmSkillsTest, AMoveAlongGoesRoundTheApplesTheGraphKnowsButNotRoundTheOneIt
     const SkillOutcome outcome = rig.skills.run(ArmTask{4, SkillKind::kMoveAlong, {w1}, std::nullopt, 0.0});
     timings = rig.skills.motionTimings();
     EXPECT_TRUE(outcome.succeeded()) << outcome.reason << " | " << timings;
-    // How near the gripper's cylinder (radius 4 cm, 1-16 cm behind the tool point) comes to
-    // the known apple's skin.
+    // How near the gripper's cylinder comes to the known apple's skin.
     double nearest = std::numeric_limits<double>::infinity();
     for (const planning::JointTrajectory& t : rig.driver.trajectories) {
       for (int k = 0; k <= 200; ++k) {
-        const Eigen::Isometry3d tcp = poses.worldTTcp(t.sample(t.duration() * k / 200.0).position);
-        const Eigen::Vector3d z = tcp.linear().col(2);
-        const Eigen::Vector3d c = known.front().centre;
-        const double along = std::clamp((c - tcp.translation()).dot(z), -0.16, -0.01);
-        nearest = std::min(nearest, (tcp.translation() + along * z - c).norm() - 0.04 - 0.5 * known.front().diameter_m);
+        nearest = std::min(nearest, gripperClearance(poses.worldTTcp(t.sample(t.duration() * k / 200.0).position),
+                                                     known.front().centre, 0.5 * known.front().diameter_m));
       }
     }
     return nearest;
