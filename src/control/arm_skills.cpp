@@ -1808,9 +1808,11 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     // (orchard_row seeds 12-15 at 0f49023-8e7f075: 9 of the 43 apples lost in 12 runs went on
     // pre-grasp moves, by gripper_link or camera_link, 52-1770 N). Every line so first; then
     // round their cores on the lines they may have refused. The line in to the skin keeps out
-    // of the cores only: it must come near them.
+    // of the cores only: it must come near them. So does the servo's re-aim from the pre-grasp
+    // pose, millimetres: kept out of them whole it was refused straight and planned as a 7.7 s
+    // detour, with 10.6 s of planning (orchard_row seed 14 at c886f58).
     const std::size_t lines = iteration == 0 ? open_lines.size() : 1;
-    const bool whole_first = keepsNeighboursWhole();
+    const bool whole_first = iteration == 0 && keepsNeighboursWhole();
     std::vector<bool> retry(lines, !whole_first);
     std::string whole_refusal;
     for (int pass = whole_first ? 0 : 1; pass < 2; ++pass) {
