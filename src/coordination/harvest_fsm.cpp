@@ -264,8 +264,11 @@ bool isArmStateFailure(std::string_view reason) {
 
 bool approachHasNoPose(std::string_view reason) {
   auto has = [&](std::string_view phrase) { return reason.find(phrase) != std::string_view::npos; };
+  // Apples stand in a pose only for a while (picked, knocked off, or placed anew by the next look):
+  // a neighbour's core, a neighbour kept out whole ("the apple at"), one the graph knows.
   return (reason.starts_with("pre-grasp ") || reason.starts_with("contact ")) &&
-         (has(": goal invalid") || has(": no IK solution")) && !has("the other arm") && !has("the core of the apple");
+         (has(": goal invalid") || has(": no IK solution")) && !has("the other arm") && !has("the core of the apple") &&
+         !has("touches the apple at") && !has("the known apple at");
 }
 
 std::optional<int> blockedWaypointOf(std::string_view reason) {

@@ -497,6 +497,11 @@ TEST(ApproachHasNoPose, OnlyARefusedPreGraspOrContactPoseThatNoOtherArmOrAppleSt
   EXPECT_TRUE(approachHasNoPose("contact (0, 0, 1): no IK solution (no IK solution within the joint limits)"));
   EXPECT_FALSE(approachHasNoPose(
       "contact (0, 0, 1): goal invalid (gripper_link touches the core of the apple at (0.1, 0, 1))"));
+  EXPECT_FALSE(approachHasNoPose(
+      "pre-grasp round the neighbours' cores (0, 0, 1): goal invalid (camera_link touches the apple at (0.1, 0, 1))"));
+  EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (wrist_1_link touches the known apple at (0.3, 0, 1))"));
+  EXPECT_TRUE(approachHasNoPose(
+      "pre-grasp round the neighbours' cores (0, 0, 1): goal invalid (base_link_inertia touches wrist_1_link)"));
   EXPECT_FALSE(approachHasNoPose("contact (0, 0, 1): no path found (the straight move is refused 40 % of the way)"));
   EXPECT_FALSE(approachHasNoPose("grasp: the cup did not seal within 2 s at (0, 0, 1)"));
   EXPECT_FALSE(approachHasNoPose("pre-grasp (0, 0, 1): goal invalid (gripper_link touches the other arm's forearm_link)"));
