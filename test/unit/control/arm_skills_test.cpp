@@ -531,24 +531,31 @@ TEST(ArmSkillsTest, AnAppleLostWhilePullingBackIsCalledAbsentOnlyWhenTheLookAfte
   }
 }
 
+// The cup seals on A's skin, within 0.35 rad of the line to its centre.
+std::function<bool(const core::JointVector6&)> sealsOnA(const CameraPoseModel& poses) {
+  return [&poses](const core::JointVector6& q) {
+    const Eigen::Isometry3d tcp = poses.worldTTcp(q);
+    const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
+    return std::abs(to_centre.norm() - 0.04) <= 0.012 && tcp.linear().col(2).dot(to_centre.normalized()) >= std::cos(0.35);
+  };
+}
+
+// `task` (an approach to A) run on `rig` with A alone in view: its move to the pre-grasp pose
+// (empty when the approach failed).
+planning::JointTrajectory preGraspMoveToAAlone(Rig& rig, const CameraPoseModel& poses, const ArmTask& task) {
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = sealsOnA(poses);
+  if (!rig.skills.run(task).succeeded() || rig.driver.trajectories.empty()) return {};
+  return rig.driver.trajectories.front();
+}
+
 TEST(ArmSkillsTest, AnApproachGoesRoundTheCoreOfAnAppleInTheCupsWayNotThroughIt) {
   const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
-  const auto sealsOnA = [](const CameraPoseModel& poses) {
-    return [&poses](const core::JointVector6& q) {
-      const Eigen::Isometry3d tcp = poses.worldTTcp(q);
-      const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
-      return std::abs(to_centre.norm() - 0.04) <= 0.012 &&
-             tcp.linear().col(2).dot(to_centre.normalized()) >= std::cos(0.35);
-    };
-  };
   // A alone: where the cup passes half-way to the pre-grasp pose is where the neighbour hangs.
   Rig alone;
   const CameraPoseModel poses(alone.model, alone.config.world_T_base);
-  alone.perception.apples = {kAppleA};
-  alone.driver.seals = sealsOnA(poses);
-  ASSERT_TRUE(alone.skills.run(task).succeeded());
-  ASSERT_FALSE(alone.driver.trajectories.empty());
-  const planning::JointTrajectory& to_pre = alone.driver.trajectories.front();
+  const planning::JointTrajectory to_pre = preGraspMoveToAAlone(alone, poses, task);
+  ASSERT_GT(to_pre.duration(), 0.0);
   const Eigen::Vector3d neighbour = poses.worldTTcp(to_pre.sample(0.5 * to_pre.duration()).position).translation();
   ASSERT_GT((neighbour - kAppleA).norm(), 0.1) << "the neighbour would be the target";
 
@@ -587,22 +594,12 @@ double gripperClearance(const Eigen::Isometry3d& tcp, const Eigen::Vector3d& cen
 
 TEST(ArmSkillsTest, TheMoveToThePreGraspPoseKeepsOutOfTheNeighboursWholeTheLineInOnlyOutOfTheirCores) {
   const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
-  const auto sealsOnA = [](const CameraPoseModel& poses) {
-    return [&poses](const core::JointVector6& q) {
-      const Eigen::Isometry3d tcp = poses.worldTTcp(q);
-      const Eigen::Vector3d to_centre = kAppleA - tcp.translation();
-      return std::abs(to_centre.norm() - 0.04) <= 0.012 && tcp.linear().col(2).dot(to_centre.normalized()) >= std::cos(0.35);
-    };
-  };
   // A neighbour (4 cm in radius, as the fake measures every apple) beside the gripper where A's
   // own pre-grasp move is 70 % of the way: 4 cm behind the tool point, 7 cm aside.
   Rig alone;
   const CameraPoseModel poses(alone.model, alone.config.world_T_base);
-  alone.perception.apples = {kAppleA};
-  alone.driver.seals = sealsOnA(poses);
-  ASSERT_TRUE(alone.skills.run(task).succeeded());
-  ASSERT_FALSE(alone.driver.trajectories.empty());
-  const planning::JointTrajectory& to_pre = alone.driver.trajectories.front();
+  const planning::JointTrajectory to_pre = preGraspMoveToAAlone(alone, poses, task);
+  ASSERT_GT(to_pre.duration(), 0.0);
   const Eigen::Isometry3d passing = poses.worldTTcp(to_pre.sample(0.7 * to_pre.duration()).position);
   const Eigen::Vector3d neighbour = passing.translation() - 0.04 * passing.linear().col(2) - 0.07 * passing.linear().col(0);
   ASSERT_GT((neighbour - kAppleA).norm(), 0.1) << "the neighbour would be the target";

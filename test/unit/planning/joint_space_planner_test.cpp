@@ -39,6 +39,13 @@ class JointSpacePlannerTest : public ::testing::Test {
   }
 
   /// Every state of every segment at `density` times the planner's density is valid.
+  // A 30 cm post where the TCP is at front_, between left_ and right_: their straight move meets it.
+  [[nodiscard]] WorldObstacles postInFront() const {
+    WorldObstacles obstacles;
+    const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
+    obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+    return obstacles;
+  }
   static void expectPathValid(const ArmCollisionChecker& checker, const std::vector<JointVector6>& path,
                               double density) {
     ASSERT_GE(path.size(), 2U);
@@ -172,9 +179,7 @@ TEST_F(JointSpacePlannerTest, FreeMoveIsDirect) {
 }
 
 TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   ASSERT_EQ(checker.check(left_), StateValidity::kValid);
   ASSERT_EQ(checker.check(right_), StateValidity::kValid);
@@ -198,9 +203,7 @@ TEST_F(JointSpacePlannerTest, PathThroughAKnownObstacleIsDetoured) {
 }
 
 TEST_F(JointSpacePlannerTest, PartialShortcutsMakeADetourQuickerAndKeepItFree) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   JointSpacePlannerConfig greedy_only;
   greedy_only.partial_shortcut_checks = 0;
@@ -226,9 +229,7 @@ TEST_F(JointSpacePlannerTest, PartialShortcutsMakeADetourQuickerAndKeepItFree) {
 }
 
 TEST_F(JointSpacePlannerTest, AMovesOwnIterationCapStopsTheSearchEarlierThanTheConfigsButNeverLater) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   const JointSpacePlanner planner(model_);
   const MoveResult free_budget = planner.planToJoints(checker, left_, right_, 7);
@@ -282,9 +283,7 @@ TEST_F(JointSpacePlannerTest, MotionIsFreeGivesCheckMotionsVerdictWhereverTheMov
 }
 
 TEST_F(JointSpacePlannerTest, ACoarseSearchStillReturnsOnlyDenselyCheckedPaths) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   // So coarse that the search sees only the ends of each move: it goes straight through the box,
   // the dense check refuses that, and the search runs again densely.
@@ -332,9 +331,7 @@ TEST_F(JointSpacePlannerTest, AlongLineKeepsTheTipOnTheLineAndStopsBeforeWhatIsO
 }
 
 TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeeded) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   const JointSpacePlanner planner(model_);
   const MoveResult refused = planner.planToJoints(checker, left_, right_, 7, PathSearch::kStraightOnly);
@@ -355,9 +352,7 @@ TEST_F(JointSpacePlannerTest, AStraightOnlyMoveIsRefusedWhereADetourWouldBeNeede
 }
 
 TEST_F(JointSpacePlannerTest, MovesThatCannotBeValidatedAreRefusedWithAReason) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
 
   JointSpacePlannerConfig config;
@@ -378,6 +373,7 @@ TEST_F(JointSpacePlannerTest, MovesThatCannotBeValidatedAreRefusedWithAReason) {
 
   // A pose inside the box: every IK solution collides.
   Eigen::Isometry3d inside = model_.pose(front_, "tcp");
+  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
   inside.translation() = Eigen::Vector3d(blocked.x(), blocked.y(), 0.2);
   const MoveResult pose = planner.planToPose(checker, left_, inside);
   EXPECT_EQ(pose.status, MoveStatus::kGoalInvalid);
@@ -389,9 +385,7 @@ TEST_F(JointSpacePlannerTest, MovesThatCannotBeValidatedAreRefusedWithAReason) {
 }
 
 TEST_F(JointSpacePlannerTest, CancellationEndsAnRrtConnectSearch) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   ASSERT_FALSE(checker.checkMotion(left_, right_).valid);  // the search is needed
 
@@ -574,9 +568,7 @@ TEST_F(JointSpacePlannerTest, AMoveThroughTheOtherArmsPlannedSweepIsRefused) {
 }
 
 TEST_F(JointSpacePlannerTest, TimingRespectsVelocityAndAccelerationLimits) {
-  WorldObstacles obstacles;
-  const Eigen::Vector3d blocked = tcpWorld(front_, Eigen::Isometry3d::Identity());
-  obstacles.boxes.push_back({translation(blocked.x(), blocked.y(), 0.15), Eigen::Vector3d(0.15, 0.15, 0.3)});
+  const WorldObstacles obstacles = postInFront();
   const ArmCollisionChecker checker(model_, Eigen::Isometry3d::Identity(), obstacles);
   JointSpacePlannerConfig config;
   config.acceleration_limit = 2.0;
