@@ -590,7 +590,6 @@ void ArmSkills::updateWoodObstacles() {
     }
     obstacles.spheres.push_back(std::move(core));
   }
-  std::size_t known = 0;
   if (config_.grasp.known_apple_share > 0.0) {
     const std::lock_guard<std::mutex> lock(known_mutex_);
     for (const KnownApple& a : known_apples_) {
@@ -600,7 +599,6 @@ void ArmSkills::updateWoodObstacles() {
       sphere.radius = 0.5 * a.diameter_m * config_.grasp.known_apple_share;
       sphere.name = "the known apple at " + fmt(a.centre);
       obstacles.spheres.push_back(std::move(sphere));
-      ++known;
     }
   }
   const auto began = std::chrono::steady_clock::now();
@@ -618,7 +616,8 @@ void ArmSkills::updateWoodObstacles() {
     checker_.setObstacles(obstacles);
   }
   const double build_ms = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
-  known = static_cast<std::size_t>(std::count_if(obstacles.spheres.begin() + static_cast<std::ptrdiff_t>(fixed_spheres),
+  // Counted after the loop above: a known apple the arm reaches into is left out too.
+  const auto known = static_cast<std::size_t>(std::count_if(obstacles.spheres.begin() + static_cast<std::ptrdiff_t>(fixed_spheres),
                                                  obstacles.spheres.end(), [](const planning::ObstacleSphere& c) {
                                                    return c.name.starts_with("the known apple at");
                                                  }));
