@@ -1078,7 +1078,19 @@ ArmSkills::Motion ArmSkills::moveToPose(const Eigen::Isometry3d& world_T_tcp, co
 planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
                                                         bool whole_line, std::string& along_line) {
   planning::MoveResult move = planToPose(start, world_T_tcp, planning::PathSearch::kStraightOnly);
-  if (move.planned() || move.status == planning::MoveStatus::kCancelled) return move;
+  if (move.status == planning::MoveStatus::kCancelled) return move;
+  // A straight joint move to a far IK solution (the elbow or wrist another way) is no line: a
+  // pull back so swung the held apple 7 cm off its line into the twig above it, the seal lost
+  // at 56 N (orchard_row seed 13, apple 37: the joints 0.1-2.2 rad apart for 15 cm).
+  constexpr double kMostStrayM = 0.01;
+  if (move.planned()) {
+    const double stray = tcpStrayFromLine(move.path);
+    if (stray <= kMostStrayM) return move;
+    move.status = planning::MoveStatus::kNoPathFound;
+    move.reason = "the straight joint move strays " + std::to_string(std::lround(stray * 1000.0)) + " mm off the tool's line";
+    move.path.clear();
+    move.trajectory = {};
+  }
   // The straight joint move over several centimetres bows off the tool's line and was refused
   // where 1 cm steps along it went through (orchard_row: 8 of 8 refused feels in three runs,
   // then up to 13 steps of ~0.7 s each). Through IK points 1 cm apart along the line instead,
@@ -1088,6 +1100,13 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
   if (path.size() < 2) return move;
   const double short_m = (world_T_tcp.translation() - poses_.worldTTcp(path.back()).translation()).norm();
   if (whole_line && short_m > 1e-3) return move;
+  // The far solution strayed: the straight joint move to where the steps end, the arm's own
+  // elbow and wrist, keeps to the line in one segment where the steps stop at every centimetre
+  // (a 15 cm pull in 16 steps took 4 s, in one 0.6 s).
+  if (short_m <= 1e-3 && path.size() > 2) {
+    planning::MoveResult one = planner_.planToJoints(checker_, start, path.back(), 1, planning::PathSearch::kStraightOnly);
+    if (one.planned() && tcpStrayFromLine(one.path) <= kMostStrayM) return one;
+  }
   const double line_cm = 100.0 * (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm();
   along_line = " (along the line, " + std::to_string(path.size() - 1) + " step(s) of at most 1 cm free of " +
                std::to_string(std::lround(line_cm)) + " cm; " + move.reason + ")";
@@ -1097,6 +1116,23 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
   move.path = std::move(path);
   move.trajectory = planning::timeParameterize(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
   return move;
+}
+
+double ArmSkills::tcpStrayFromLine(const std::vector<core::JointVector6>& path) const {
+  if (path.size() < 2) return 0.0;
+  const Eigen::Vector3d a = poses_.worldTTcp(path.front()).translation();
+  const Eigen::Vector3d b = poses_.worldTTcp(path.back()).translation();
+  constexpr int kSamplesPerSegment = 16;
+  double stray = 0.0;
+  for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+    for (int u = 1; u < kSamplesPerSegment; ++u) {
+      const core::JointVector6 q = path[k] + (path[k + 1] - path[k]) * (static_cast<double>(u) / kSamplesPerSegment);
+      const Eigen::Vector3d p = poses_.worldTTcp(q).translation();
+      const double t = std::clamp((p - a).dot(b - a) / std::max(1e-12, (b - a).squaredNorm()), 0.0, 1.0);
+      stray = std::max(stray, (p - (a + t * (b - a))).norm());
+    }
+  }
+  return stray;
 }
 
 ArmSkills::Motion ArmSkills::lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what) {
@@ -1700,6 +1736,7 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     Eigen::Vector3d axis;
     double roll = 0.0;  // of the wrist about the axis, from the pose nearest the arm's now
     double standoff_m = 0.0;  // of the pre-grasp pose from the skin
+    std::size_t candidate = 0;  // its axis's index in the candidates tried
   };
   std::vector<ApproachLine> open_lines;
   std::string line_note;
@@ -1772,17 +1809,12 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
       for (std::size_t k = 0; k < candidates.size(); ++k) {
         for (const double roll : kToolRolls) {
           if (!line_is_free(candidates[k], roll, standoff)) continue;
-          if (open_lines.empty() && (k > 0 || roll != 0.0 || standoff != standoffs[0])) {
-            line_note = "approached along axis " + std::to_string(k + 1) + "/" + std::to_string(candidates.size()) + " (wrist turned " +
-                        std::to_string(std::lround(roll * 180.0 / kPi)) + " deg" +
-                        (standoff != standoffs[0] ? ", pre-grasp " + std::to_string(std::lround(standoff * 100.0)) + " cm from the skin" : "") +
-                        "): the first whose line to the skin is free";
-          }
-          open_lines.push_back({candidates[k], roll, standoff});
+          open_lines.push_back({candidates[k], roll, standoff, k});
         }
       }
       if (!open_lines.empty() || !(config_.grasp.standoff_m > 0.0)) break;
     }
+    const bool some_line_free = !open_lines.empty();
     // None free all along: the ends alone, then every axis, so that the refusal the coordinator
     // hears is the planner's own.
     if (open_lines.empty()) {
@@ -1795,6 +1827,55 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     }
     if (open_lines.empty()) {
       for (const Eigen::Vector3d& a : distinct) open_lines.push_back({a, 0.0, config_.grasp.standoff_m});
+    }
+    // The wood within target_clearance_m of the apple is no obstacle of the line's checks (the
+    // approach must come near its stem and branch), so a line can run the cup in along a twig:
+    // held, the apple was then pressed against that twig on every pull (orchard_row seed 13,
+    // apple 37, four runs: the mapped twig 6 cm from the centre, 10 degrees off the pull, the
+    // gripper_link touching it on the contact move, the seal lost at 53 N). Lines whose cup keeps
+    // off the mapped wood there go first, in their order; then the rest, farthest from it first.
+    if (some_line_free && wood_map_ && wood_map_->map().size() > 0 && wood_target_) {
+      constexpr double kGripperRadiusM = 0.04;  // gripper_link's collision cylinder (models/ur5/ur5.urdf)
+      const double reach = config_.wood_map.target_clearance_m + wood_map_->config().voxel_size_m;
+      const double beside = kGripperRadiusM + 0.5 * wood_map_->config().voxel_size_m;
+      std::vector<Eigen::Vector3d> near_wood;
+      for (const Eigen::Vector3d& v : wood_map_->map().voxelCentres()) {
+        if ((v - centre).norm() <= reach) near_wood.push_back(v - centre);
+      }
+      // How far the cup's cylinder, from the apple out along the line, keeps off that wood.
+      const auto cup_clearance = [&](const ApproachLine& line) {
+        double gap = std::numeric_limits<double>::infinity();
+        for (const Eigen::Vector3d& v : near_wood) {
+          const double out = -v.dot(line.axis);  // along the line, from the centre out to the cup's side
+          if (out > 0.0) gap = std::min(gap, (v + out * line.axis).norm() - beside);
+        }
+        return gap;
+      };
+      std::vector<std::pair<double, ApproachLine>> ranked;
+      for (const ApproachLine& line : open_lines) ranked.emplace_back(cup_clearance(line), line);
+      std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) {
+        const bool a_off = a.first >= 0.0;
+        const bool b_off = b.first >= 0.0;
+        if (a_off != b_off) return a_off;
+        return a_off ? false : a.first > b.first;
+      });
+      const auto meeting = static_cast<std::size_t>(
+          std::count_if(ranked.begin(), ranked.end(), [](const auto& r) { return r.first < 0.0; }));
+      if (meeting > 0 && (ranked.front().second.candidate != open_lines.front().candidate ||
+                          ranked.front().second.roll != open_lines.front().roll)) {
+        timings_ += (timings_.empty() ? "" : "; ") + std::to_string(meeting) + " of " + std::to_string(open_lines.size()) +
+                    " free line(s) run the cup into the mapped wood by the apple: " +
+                    (ranked.front().first >= 0.0 ? "one clear of it first"
+                                                 : "the one least into it (" + std::to_string(std::lround(-ranked.front().first * 1000.0)) + " mm) first");
+      }
+      for (std::size_t k = 0; k < ranked.size(); ++k) open_lines[k] = ranked[k].second;
+    }
+    if (const ApproachLine* first = some_line_free ? &open_lines.front() : nullptr;
+        first != nullptr && (first->candidate > 0 || first->roll != 0.0 || first->standoff_m != standoffs[0])) {
+      line_note = "approached along axis " + std::to_string(first->candidate + 1) + "/" + std::to_string(candidates.size()) +
+                  " (wrist turned " + std::to_string(std::lround(first->roll * 180.0 / kPi)) + " deg" +
+                  (first->standoff_m != standoffs[0] ? ", pre-grasp " + std::to_string(std::lround(first->standoff_m * 100.0)) + " cm from the skin" : "") +
+                  "): the first whose line to the skin is free";
     }
   }
   if (!line_note.empty()) timings_ += (timings_.empty() ? "" : "; ") + line_note;
@@ -2007,25 +2088,39 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
   // beside it (whole, as their cores are to the links) goes first.
   std::vector<planning::ObstacleSphere> neighbours = neighbour_cores_;
   for (planning::ObstacleSphere& n : neighbours) n.radius /= config_.grasp.neighbour_core_share;
-  const std::vector<Eigen::Vector3d> pulls = pullDirections(-axis, centre, radius, config_.grasp.pull_back_m, neighbours);
+  const std::vector<Pull> ways_off = pulls(-axis, centre, radius, config_.grasp.pull_back_m, neighbours);
   const Eigen::Vector3d towards_shoulder = (shoulder - contact.translation()).normalized();
   // Straight joint moves first, every pull of them; a detour only when none is free: the apple
   // is no part of the arm's check here, and a detour swings it through what the arm went round
   // (hil_camera_faults at af53474: apple B's seal gave way 0.4 s into a 2.1 s planned pull,
   // pressed against a branch).
   Motion pull;
+  int refused = 0;
   for (const planning::PathSearch search : {planning::PathSearch::kStraightOnly, planning::PathSearch::kStraightOrRrt}) {
     for (const double distance : {config_.grasp.pull_back_m, 0.66 * config_.grasp.pull_back_m, 0.4 * config_.grasp.pull_back_m}) {
-      for (const Eigen::Vector3d& direction : pulls) {
+      for (const Pull& way : ways_off) {
         Eigen::Isometry3d back = contact;
-        back.translation() += direction * distance;
-        pull = moveToPose(back, "pull back " + fmt(back.translation()), search);
+        back.translation() += way.direction * distance;
+        // Which pull, and how clear the wood map says it is: what a seal lost on it is read by.
+        const long mm = std::isfinite(way.clearance_m) ? std::lround(way.clearance_m * 1000.0) : 0;
+        const std::string clear = !std::isfinite(way.clearance_m) ? "nothing mapped ahead"
+                                  : mm >= 0                       ? std::to_string(mm) + " mm clear"
+                                                                  : std::to_string(-mm) + " mm into what is mapped";
+        const std::string what = "pull back " + way.name + " " + std::to_string(static_cast<int>(std::lround(distance * 100.0))) +
+                                 " cm, " + clear + (refused > 0 ? ", after " + std::to_string(refused) + " refused" : "") + " " +
+                                 fmt(back.translation());
+        // On the line itself first: the clearance above is the line's.
+        pull = search == planning::PathSearch::kStraightOnly ? lineMove(back, what) : moveToPose(back, what, search);
         if (pull.ok || pull.aborted || pull.planned) break;
+        ++refused;
       }
       if (pull.ok || pull.aborted || pull.planned) break;
       const Eigen::Isometry3d back = lookAtPose(contact.translation() + towards_shoulder * distance, centre, reference);
-      pull = moveToPose(back, "pull back " + fmt(back.translation()), search);
+      const std::string what = "pull back towards the shoulder " + std::to_string(static_cast<int>(std::lround(distance * 100.0))) +
+                               " cm, after " + std::to_string(refused) + " refused " + fmt(back.translation());
+      pull = search == planning::PathSearch::kStraightOnly ? lineMove(back, what) : moveToPose(back, what, search);
       if (pull.ok || pull.aborted || pull.planned) break;
+      ++refused;
     }
     if (pull.ok || pull.aborted || pull.planned) break;
   }
@@ -2060,8 +2155,16 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
 std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
                                                        double radius, double length,
                                                        const std::vector<planning::ObstacleSphere>& neighbours) const {
-  // 30 degrees down from the straight pull, the straight pull, then 30 degrees sideways both
-  // ways and up from it. An apple hangs below the wood that bears it: its stem's twig, too thin
+  std::vector<Eigen::Vector3d> directions;
+  for (const Pull& p : pulls(straight, centre, radius, length, neighbours)) directions.push_back(p.direction);
+  return directions;
+}
+
+std::vector<ArmSkills::Pull> ArmSkills::pulls(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
+                                              double radius, double length,
+                                              const std::vector<planning::ObstacleSphere>& neighbours) const {
+  // 30 degrees down from the straight pull, the straight pull, then 30 degrees down and to
+  // either side, to either side, up and to either side, and up. An apple hangs below the wood that bears it: its stem's twig, too thin
   // for the wood map, and the branch within target_clearance_m, kept out of the map. Pulled
   // straight back towards the arm, the held apple slides under that wood; tilted down it leaves
   // it. On orchard_row seeds 11-15 (the trees' wood, `coharvest_sim --dump-tree`), of the 75
@@ -2077,7 +2180,23 @@ std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& st
   const double c = std::cos(30.0 * kPi / 180.0);
   const double n = std::sin(30.0 * kPi / 180.0);
   const Eigen::Vector3d down = c * s - n * up;
-  std::vector<Eigen::Vector3d> directions{down, s, c * s + n * side, c * s - n * side, c * s + n * up};
+  constexpr double kUnknown = std::numeric_limits<double>::infinity();
+  // The diagonals too: a twig beside the apple that runs down past it leaves a pull down and one
+  // to its side both rubbing it, and the one between them clear (orchard_row seed 13, apple 37,
+  // in four runs: the best of the five pulls 1 cm into the mapped twig, the seal lost at 53 N;
+  // in the true wood (`coharvest_sim --dump-tree`) a pull 30 degrees down and to the side of the
+  // line to the shoulder keeps 19 cm clear).
+  const Eigen::Vector3d left = std::sqrt(0.5) * side;
+  const Eigen::Vector3d above = std::sqrt(0.5) * up;
+  std::vector<Pull> directions{{down, "30 deg down", kUnknown},
+                               {s, "straight", kUnknown},
+                               {c * s + n * (left - above), "30 deg down-left", kUnknown},
+                               {c * s + n * (-left - above), "30 deg down-right", kUnknown},
+                               {c * s + n * side, "30 deg left", kUnknown},
+                               {c * s - n * side, "30 deg right", kUnknown},
+                               {c * s + n * (left + above), "30 deg up-left", kUnknown},
+                               {c * s + n * (-left + above), "30 deg up-right", kUnknown},
+                               {c * s + n * up, "30 deg up", kUnknown}};
   // A pull straight down already (an apple reached from above it) stays first.
   if (!(down.z() < s.z())) std::swap(directions[0], directions[1]);
   const bool wood = wood_map_ && wood_map_->map().size() > 0;
@@ -2093,7 +2212,7 @@ std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& st
   const double half_voxel = wood ? 0.5 * wood_map_->config().voxel_size_m : 0.0;
   std::vector<std::pair<double, std::size_t>> clearance;
   for (std::size_t i = 0; i < directions.size(); ++i) {
-    const Eigen::Vector3d end = centre + directions[i] * length;
+    const Eigen::Vector3d end = centre + directions[i].direction * length;
     // How near the segment comes to `p`, where that is nearer than `p` is now.
     const auto approaches = [&](const Eigen::Vector3d& p) -> std::optional<double> {
       const double t = std::clamp((p - centre).dot(end - centre) / std::max(1e-12, (end - centre).squaredNorm()), 0.0, 1.0);
@@ -2117,8 +2236,11 @@ std::vector<Eigen::Vector3d> ArmSkills::pullDirections(const Eigen::Vector3d& st
     if (a_clear != b_clear) return a_clear;
     return a_clear ? false : a.first > b.first;
   });
-  std::vector<Eigen::Vector3d> ordered;
-  for (const auto& [gap, i] : clearance) ordered.push_back(directions[i]);
+  std::vector<Pull> ordered;
+  for (const auto& [gap, i] : clearance) {
+    ordered.push_back(directions[i]);
+    ordered.back().clearance_m = gap;
+  }
   return ordered;
 }
 

@@ -199,13 +199,26 @@ class ArmSkills {
   [[nodiscard]] static Eigen::Isometry3d lookAtPose(const Eigen::Vector3d& position, const Eigen::Vector3d& look_at,
                                                     const Eigen::Matrix3d& reference);
   /// The ways to pull a sealed apple (centre, radius) off its stem, `length` m: 30 degrees down
-  /// from `straight` (away from the wood the apple hangs from), `straight`, then 30 degrees to
-  /// either side and up, in that order (`straight` first where it points down more), except that
-  /// those keeping the apple 1 cm clear of the wood map and of `neighbours` (the apples beside
-  /// it, whole) come before those that do not (the rest most clearance first).
+  /// from `straight` (away from the wood the apple hangs from), `straight`, then 30 degrees down
+  /// and to either side, to either side, up and to either side, and up, in that order
+  /// (`straight` first where it points down more), except that those keeping the apple 1 cm
+  /// clear of the wood map and of `neighbours` (the apples beside it, whole) come before those
+  /// that do not (the rest most clearance first).
   [[nodiscard]] std::vector<Eigen::Vector3d> pullDirections(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre,
                                                             double radius, double length,
                                                             const std::vector<planning::ObstacleSphere>& neighbours = {}) const;
+  /// One of pullDirections' pulls, with what it was chosen by: its name in the motion log
+  /// ("30 deg down", "straight", "30 deg down-left", ..., "30 deg up") and the clearance
+  /// the apple keeps along it from the mapped wood and the neighbours (m; infinite where nothing
+  /// it comes nearer to is known).
+  struct Pull {
+    Eigen::Vector3d direction = Eigen::Vector3d::Zero();
+    std::string name;
+    double clearance_m = 0.0;
+  };
+  /// pullDirections' pulls in its order, with their names and clearances.
+  [[nodiscard]] std::vector<Pull> pulls(const Eigen::Vector3d& straight, const Eigen::Vector3d& centre, double radius,
+                                        double length, const std::vector<planning::ObstacleSphere>& neighbours = {}) const;
 
  private:
   struct Motion {
@@ -298,9 +311,12 @@ class ArmSkills {
   /// The tool to `world_T_tcp` on the straight line: the straight joint move, else through IK
   /// points along the line when all of it is free; not planned otherwise (no search).
   [[nodiscard]] Motion lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
-  /// The straight joint move to `world_T_tcp` (the tool turned as planToPose turns it), else the
-  /// IK points 1 cm apart along the line as far as they are free (`whole_line`: only when all
-  /// of it is), noted in `along_line`.
+  /// The straight joint move to `world_T_tcp` (the tool turned as planToPose turns it) where the
+  /// TCP keeps within 1 cm of the line on it, else the IK points 1 cm apart along the line as
+  /// far as they are free (`whole_line`: only when all of it is), noted in `along_line`.
+  /// How far the TCP comes off the straight line between the ends of `path` (joint-linear
+  /// between its points), m.
+  [[nodiscard]] double tcpStrayFromLine(const std::vector<core::JointVector6>& path) const;
   [[nodiscard]] planning::MoveResult planStraightOrAlongLine(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
                                                              bool whole_line, std::string& along_line);
   /// The scan's move to a looked-at view: the collision-free IK solution nearest the current

@@ -89,8 +89,9 @@ TEST(ArmSkillsWoodTest, AnApplePulledOffItsStemIsPulledAwayFromTheWoodBesideIt) 
   const Eigen::Vector3d towards = camera.linear().col(2);  // into the bark
   const Eigen::Vector3d centre = camera.translation() + 0.26 * towards + 0.05 * along;
   const std::vector<Eigen::Vector3d> pulls = rig.skills.pullDirections(along, centre, 0.04, 0.15);
-  ASSERT_EQ(pulls.size(), 5U);
-  EXPECT_LT(pulls.front().dot(towards), -0.4) << "first pull " << pulls.front().transpose() << " is not away from the bark";
+  ASSERT_EQ(pulls.size(), 9U);
+  // Away from it: 30 degrees off the straight pull, wholly (0.5) or half down (0.35).
+  EXPECT_LT(pulls.front().dot(towards), -0.3) << "first pull " << pulls.front().transpose() << " is not away from the bark";
   EXPECT_GT((pulls.front() - along).norm(), 0.1) << "the straight pull along the bark stayed first";
   for (const Eigen::Vector3d& p : pulls) {
     EXPECT_NEAR(p.norm(), 1.0, 1e-9);
@@ -105,7 +106,7 @@ TEST(ArmSkillsWoodTest, WithNoWoodMappedTheApplePullsOffTiltedDownAwayFromTheWoo
   const Eigen::Vector3d centre(0.0, -0.3, 1.4);
   const Eigen::Vector3d level = Eigen::Vector3d(-1.0, -0.2, 0.0).normalized();
   const std::vector<Eigen::Vector3d> pulls = plain.skills.pullDirections(level, centre, 0.04, 0.15);
-  ASSERT_EQ(pulls.size(), 5U);
+  ASSERT_EQ(pulls.size(), 9U);
   EXPECT_NEAR(std::acos(std::clamp(pulls[0].dot(level), -1.0, 1.0)), 30.0 * kDeg, 1e-6);
   EXPECT_NEAR(pulls[0].z(), -std::sin(30.0 * kDeg), 1e-9) << "first pull " << pulls[0].transpose() << " is not 30 deg down";
   EXPECT_TRUE(pulls[1].isApprox(level)) << "the straight pull is not second: " << pulls[1].transpose();
@@ -128,13 +129,48 @@ TEST(ArmSkillsWoodTest, AnApplePulledOffItsStemIsNotPulledIntoTheAppleBesideIt) 
   const Eigen::Vector3d below = std::cos(60.0 * kDeg) * level - std::sin(60.0 * kDeg) * Eigen::Vector3d::UnitZ();
   const planning::ObstacleSphere neighbour{centre + 0.09 * below, 0.03, "the apple beside it"};
   const std::vector<Eigen::Vector3d> pulls = plain.skills.pullDirections(level, centre, 0.035, 0.15, {neighbour});
-  ASSERT_EQ(pulls.size(), 5U);
+  ASSERT_EQ(pulls.size(), 9U);
   EXPECT_TRUE(pulls.front().isApprox(level)) << "first pull " << pulls.front().transpose();
   EXPECT_LT(pulls.back().z(), -0.4) << "the pull 30 degrees down is not the last: " << pulls.back().transpose();
   // Moving away from a neighbour is no reason to pass over a pull: one above the apple, touching
   // it, leaves the pull down first.
   const planning::ObstacleSphere above{centre + Eigen::Vector3d(0.0, 0.0, 0.065), 0.03, "the apple above it"};
   EXPECT_LT(plain.skills.pullDirections(level, centre, 0.035, 0.15, {above}).front().z(), -0.4);
+}
+
+TEST(ArmSkillsWoodTest, WhereOnlyAPullBetweenDownAndASideIsClearItGoesFirst) {
+  // Something small on every pull but the ones between down and a side: the apple (3 cm) is
+  // pulled along one of those, clear of everything, not along the least bad of the others.
+  WoodRig plain(false);
+  const Eigen::Vector3d centre(0.0, -0.3, 1.4);
+  const Eigen::Vector3d level = Eigen::Vector3d(-1.0, -0.2, 0.0).normalized();
+  const Eigen::Vector3d side = level.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d up = side.cross(level).normalized();
+  const double c = std::cos(30.0 * kDeg);
+  const double n = std::sin(30.0 * kDeg);
+  std::vector<planning::ObstacleSphere> things{{centre + 0.12 * level, 0.01, "on the straight pull"}};
+  for (const Eigen::Vector3d& off : {Eigen::Vector3d(-up), Eigen::Vector3d(up), Eigen::Vector3d(side), Eigen::Vector3d(-side),
+                                     Eigen::Vector3d((up + side).normalized()), Eigen::Vector3d((up - side).normalized())}) {
+    things.push_back({centre + 0.15 * (c * level + n * off), 0.01, "on a pull"});
+  }
+  const std::vector<ArmSkills::Pull> pulls = plain.skills.pulls(level, centre, 0.03, 0.15, things);
+  ASSERT_EQ(pulls.size(), 9U);
+  const ArmSkills::Pull& first = pulls.front();
+  EXPECT_NEAR(std::acos(std::clamp(first.direction.dot(level), -1.0, 1.0)), 30.0 * kDeg, 1e-6);
+  EXPECT_LT(first.direction.z(), level.z() - 0.2) << first.name << " does not lead down";
+  EXPECT_GT(std::abs(first.direction.dot(side)), 0.2) << first.name << " does not lead to a side";
+  // Clear of every one of them along the whole pull, as the distance from the segment says.
+  for (const planning::ObstacleSphere& t : things) {
+    const Eigen::Vector3d end = centre + 0.15 * first.direction;
+    const double u = std::clamp((t.centre - centre).dot(end - centre) / (end - centre).squaredNorm(), 0.0, 1.0);
+    EXPECT_GT((t.centre - (centre + u * (end - centre))).norm() - 0.03 - t.radius, 0.01) << first.name << " meets " << t.name;
+  }
+  EXPECT_GE(first.clearance_m, 0.01);
+  EXPECT_LT(pulls.back().clearance_m, 0.0);
+  std::vector<std::string> names;
+  for (const ArmSkills::Pull& p : pulls) names.push_back(p.name);
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(std::unique(names.begin(), names.end()), names.end()) << "two pulls share a name in the motion log";
 }
 
 TEST(ArmSkillsWoodTest, WoodSeenAtAViewpointBlocksTheMoveThroughIt) {
