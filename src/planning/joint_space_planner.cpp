@@ -741,7 +741,11 @@ JointTrajectorySample JointTrajectory::sample(double t) const {
     sd = accel * rest;
     sdd = -accel;
   }
-  out.position = seg.from + s * delta;
+  // Within the segment's ends, whatever the rounding: from + 1.0 * (to - from) can land an ulp
+  // past `to`, and an end at a joint limit (wrist_3 at -2 pi) then made the sim refuse the whole
+  // trajectory as out of limits; the arm stood, PLACE read it as blocked three times, and the
+  // coordinator stopped the arm holding its apple (orchard_row seed 13 at 25212be, t=176-184 s).
+  out.position = (seg.from + s * delta).cwiseMax(seg.from.cwiseMin(seg.to)).cwiseMin(seg.from.cwiseMax(seg.to));
   out.velocity = sd * delta;
   out.acceleration = sdd * delta;
   return out;

@@ -622,6 +622,27 @@ TEST_F(JointSpacePlannerTest, TrapezoidReachesCruiseOnLongMoves) {
   EXPECT_NEAR(s.sample(0.3).velocity[5], 0.6, 1e-12);
 }
 
+TEST_F(JointSpacePlannerTest, ASampledTrajectoryNeverPassesTheEndsOfItsSegmentsNotEvenByRounding) {
+  // A move that ends with wrist_3 at its limit, -2 pi: every sample within the limits, or the
+  // controller (the sim) refuses the whole trajectory. From + 1.0 * (to - from) rounds past `to`
+  // for some starts.
+  const double lower = model_.joints()[5].limits.lower;
+  ASSERT_NEAR(lower, -2.0 * std::numbers::pi, 1e-12);
+  int samples = 0;
+  for (int k = 0; k < 400; ++k) {
+    const double from = -6.2 + 12.4 * k / 400.0 + 1e-7 * k;
+    const JointTrajectory t =
+        timeParameterize({joints(0.0, -1.2, 1.5, -1.8, -1.5708, from), joints(0.0, -1.2, 1.5, -1.8, -1.5708, lower)},
+                         JointVector6::Constant(3.0), 2.0);
+    for (int i = 0; i <= 20; ++i) {
+      const double at = t.duration() * (1.0 - 1e-3 * i / 20.0);
+      EXPECT_GE(t.sample(at).position[5], lower) << "from " << from << " at " << at << " of " << t.duration() << " s";
+      ++samples;
+    }
+  }
+  EXPECT_EQ(samples, 400 * 21);
+}
+
 TEST_F(JointSpacePlannerTest, BadArgumentsThrowNamingTheValue) {
   CollisionCheckConfig bad;
   bad.max_joint_step_rad = 0.0;
