@@ -1100,16 +1100,26 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
   if (path.size() < 2) return move;
   const double short_m = (world_T_tcp.translation() - poses_.worldTTcp(path.back()).translation()).norm();
   if (whole_line && short_m > 1e-3) return move;
-  // The far solution strayed: the straight joint move to where the steps end, the arm's own
-  // elbow and wrist, keeps to the line in one segment where the steps stop at every centimetre
-  // (a 15 cm pull in 16 steps took 4 s, in one 0.6 s).
-  if (short_m <= 1e-3 && path.size() > 2) {
-    planning::MoveResult one = planner_.planToJoints(checker_, start, path.back(), 1, planning::PathSearch::kStraightOnly);
-    if (one.planned() && tcpStrayFromLine(one.path) <= kMostStrayM) return one;
+  // Every step is a stop (rest-to-rest timing): a 15 cm pull in 16 steps took 4 s. So from
+  // each point kept, the farthest point whose straight joint move keeps within kMostStrayM of
+  // the line and is free: a move to a solution on the arm's own elbow and wrist bows far less
+  // than one to another branch, and the line needs a few segments, not one per centimetre.
+  std::vector<core::JointVector6> kept{path.front()};
+  for (std::size_t from = 0; from + 1 < path.size();) {
+    std::size_t to = path.size() - 1;
+    while (to > from + 1 && (tcpStrayFromLine({path[from], path[to]}) > kMostStrayM ||
+                             !checker_.checkMotion(path[from], path[to]).valid)) {
+      --to;
+    }
+    kept.push_back(path[to]);
+    from = to;
   }
+  const std::size_t steps = path.size() - 1;
+  path = std::move(kept);
   const double line_cm = 100.0 * (world_T_tcp.translation() - poses_.worldTTcp(start).translation()).norm();
-  along_line = " (along the line, " + std::to_string(path.size() - 1) + " step(s) of at most 1 cm free of " +
-               std::to_string(std::lround(line_cm)) + " cm; " + move.reason + ")";
+  along_line = " (along the line, " + std::to_string(steps) + " step(s) of at most 1 cm free of " +
+               std::to_string(std::lround(line_cm)) + " cm in " + std::to_string(path.size() - 1) + " segment(s); " +
+               move.reason + ")";
   move.status = planning::MoveStatus::kPlanned;
   move.reason.clear();
   move.direct = false;

@@ -383,6 +383,41 @@ TEST(ArmSkillsTest, ApproachSealsAtTheSurfaceAndPullsBackHolding) {
   EXPECT_GT((tcp - centre).norm(), 0.04 + rig.config.grasp.pull_back_m - 0.01);
 }
 
+TEST(ArmSkillsTest, ThePullBackKeepsTheHeldAppleOnItsLineWhereTheStraightJointMoveWouldBowOffIt) {
+  // An apple 20 cm in front of the shoulder, low: the straight joint move of the 15 cm pull
+  // bows 1.9 cm off the tool's line, through what the line keeps clear of.
+  Rig rig;
+  const Eigen::Vector3d apple(-0.40, -0.60, 0.95);
+  rig.perception.apples = {apple};
+  const CameraPoseModel poses(rig.model, rig.config.world_T_base);
+  rig.driver.seals = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - apple).norm() < 0.052; };
+  const SkillOutcome outcome = rig.skills.run(ArmTask{7, SkillKind::kApproachAndGrasp, {}, apple, 0.08});
+  ASSERT_TRUE(outcome.succeeded()) << outcome.reason << " | " << rig.skills.motionTimings();
+  // The pull: the move that leaves the sealed cup (its TCP on the skin) for 15 cm back.
+  const auto leaves_the_skin = [&](const planning::JointTrajectory& t) {
+    return !t.segments.empty() && (poses.worldTTcp(t.segments.front().from).translation() - apple).norm() < 0.052 &&
+           (poses.worldTTcp(t.segments.back().to).translation() - apple).norm() > 0.15;
+  };
+  const auto found = std::find_if(rig.driver.trajectories.begin(), rig.driver.trajectories.end(), leaves_the_skin);
+  ASSERT_NE(found, rig.driver.trajectories.end()) << rig.skills.motionTimings();
+  const planning::JointTrajectory& pull = *found;
+  const Eigen::Vector3d from = poses.worldTTcp(pull.segments.front().from).translation();
+  const Eigen::Vector3d to = poses.worldTTcp(pull.segments.back().to).translation();
+  EXPECT_NEAR((to - from).norm(), rig.config.grasp.pull_back_m, 0.01);
+  double stray = 0.0;
+  for (const planning::TrajectorySegment& seg : pull.segments) {
+    for (int u = 0; u <= 50; ++u) {
+      const Eigen::Vector3d p = poses.worldTTcp(seg.from + (seg.to - seg.from) * (u / 50.0)).translation();
+      const double t = std::clamp((p - from).dot(to - from) / (to - from).squaredNorm(), 0.0, 1.0);
+      stray = std::max(stray, (p - (from + t * (to - from))).norm());
+    }
+  }
+  EXPECT_LE(stray, 0.0101) << rig.skills.motionTimings();
+  // A few segments, not a stop every centimetre: each is rest-to-rest.
+  EXPECT_LE(pull.segments.size(), 4U) << rig.skills.motionTimings();
+  EXPECT_NE(rig.skills.motionTimings().find("strays"), std::string::npos) << rig.skills.motionTimings();
+}
+
 TEST(ArmSkillsTest, ApproachTurnsTheWristWhereTheCameraWouldMeetSomethingBetweenThePreGraspAndTheSkin) {
   // Where the camera passes halfway from the pre-grasp pose to the skin on the approach the arm
   // makes with nothing in the way.
