@@ -282,7 +282,9 @@ std::vector<JointVector6> UrInverseKinematics::solveNear(const Eigen::Isometry3d
         }
       }
       fits = !std::isnan(best);
-      shifted[j] = best;
+      // Onto the limit itself when rounding put it a hair past: a controller (the sim's is
+      // strict) refuses a trajectory with any point beyond a limit, by however little.
+      shifted[j] = fits ? std::clamp(best, limits.lower, limits.upper) : best;
     }
     if (fits) {
       ranked.emplace_back((shifted - near).norm(), shifted);

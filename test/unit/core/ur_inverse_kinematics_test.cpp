@@ -192,6 +192,30 @@ TEST(UrInverseKinematics, SolveNearIsSortedAndInsideLimits) {
   }
 }
 
+TEST(UrInverseKinematics, ASolutionAHairPastALimitIsPutOnTheLimitNotPast) {
+  // wrist_3 a rounding error beyond -2 pi: the solution nearest it is within the limits exactly
+  // (no tolerance), which is what a controller checks.
+  const RobotModel& model = shippedUr5();
+  const UrInverseKinematics solver(model);
+  const double lower = model.joints()[5].limits.lower;
+  int at_limit = 0;
+  for (int k = 1; k <= 20; ++k) {
+    JointVector6 q;
+    q << 0.3, -1.2, 1.5, -1.8, -1.5708, lower - 4e-14 * k;
+    const std::vector<JointVector6> solutions = solver.solveNear(model.pose(q, "tool0", "base"), q);
+    ASSERT_FALSE(solutions.empty());
+    EXPECT_LT((solutions.front() - q).norm(), 1e-6);
+    for (const JointVector6& s : solutions) {
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_GE(s[j], model.joints()[static_cast<std::size_t>(j)].limits.lower) << "joint " << j << ", k " << k;
+        EXPECT_LE(s[j], model.joints()[static_cast<std::size_t>(j)].limits.upper) << "joint " << j << ", k " << k;
+      }
+    }
+    at_limit += solutions.front()[5] == lower ? 1 : 0;
+  }
+  EXPECT_GT(at_limit, 0) << "no solution came out at the limit: the test proves nothing";
+}
+
 TEST(UrInverseKinematics, FiltersSolutionsByJointLimits) {
   // Restrict shoulder_lift to [-pi, 0] (arm above the shoulder only): every solution with
   // q2 in (0, pi) has no equivalent inside the limit and must disappear.
