@@ -85,6 +85,9 @@ const std::vector<Transition<GraspState>>& graspTable() {
       // Blocked on the way to the bin with the apple still held: from the last green node the
       // route is another; past max_held_returns it waits for a person.
       {G::kPlacingHeld, E::kCommandFailed, Guard::kHeldReturnLeft, G::kReturningHeld, Action::kSendReturnHeld},
+      // Lost on the way (the cup reports empty): nothing is stuck, the arm is free; as a PLACE
+      // that lost its apple (orchard_row seed 15 at 31e7a61: e-stopped at 244 of 480 s so).
+      {G::kPlacingHeld, E::kCommandFailed, Guard::kReportEmpty, G::kSelectingTarget, Action::kNone},
       {G::kPlacingHeld, E::kCommandFailed, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kPlacingHeld, E::kCommandTimedOut, Guard::kAlways, G::kEmergencyStopped, Action::kSendStop},
       {G::kReturningHeld, E::kCommandSucceeded, Guard::kAlways, G::kPlacingHeld, Action::kSendPlaceHeld},
@@ -568,6 +571,8 @@ bool HarvestCoordinator::guard(ArmRole arm, Guard g, const CommandReport* report
       return arm == ArmRole::kGrasp && grasp_arm_holding_;
     case Guard::kReportHolding:
       return arm == ArmRole::kGrasp && report != nullptr && report->holding_apple;
+    case Guard::kReportEmpty:
+      return arm == ArmRole::kGrasp && report != nullptr && !report->holding_apple;
     case Guard::kRecoveryScanLeft:
       return recovery_scans_ < config_.max_recovery_scans;
     case Guard::kHeldReturnLeft:

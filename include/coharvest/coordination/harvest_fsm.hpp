@@ -251,6 +251,7 @@ class HarvestCoordinator {
     kBlueStillLone,
     kGraspArmHolding,
     kReportHolding,
+    kReportEmpty,
     kNoApplesKnown,
     kRescanLeft,
     kArmStateFailure,

@@ -715,7 +715,15 @@ TEST_F(HarvestFsmTest, AHeldAppleThatCannotBePlacedWaitsForAPerson) {
   ASSERT_NO_FATAL_FAILURE(graspAppleA());
   open();
   arms_.receive(coordinator_->start(kGraspHome, now_, true));
-  answer(ArmRole::kGrasp, failed("bin unreachable"));
+  // As the arm reports it: every report carries the gripper's reading, here still holding.
+  CommandReport unreachable = failed("bin unreachable");
+  unreachable.holding_apple = true;
+  answer(ArmRole::kGrasp, unreachable);
+  // The journal knows the last green node: one trip back there, then a place again.
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kReturningHeld);
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  answer(ArmRole::kGrasp, unreachable);
   EXPECT_EQ(coordinator_->graspState(), GraspState::kEmergencyStopped);
   EXPECT_EQ(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
   EXPECT_EQ(journal_->progress().picked.count(1), 0U) << "not in the bin: not recorded";
@@ -774,6 +782,20 @@ TEST_F(HarvestFsmTest, APlaceThatFailsWithAnEmptyCupGoesOnToTheNextApple) {
   ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
   answer(ArmRole::kGrasp, failed("place: the apple was lost on the way to the bin"));
   EXPECT_NE(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_NE(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  EXPECT_EQ(journal_->progress().picked.count(1), 0U);
+}
+
+TEST_F(HarvestFsmTest, APlaceAgainThatLosesTheAppleGoesOnToTheNextAppleNotToAStop) {
+  ASSERT_NO_FATAL_FAILURE(graspAppleA());
+  answer(ArmRole::kGrasp, ok());
+  ASSERT_EQ(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
+  answer(ArmRole::kGrasp, blockedHolding());
+  ASSERT_EQ(coordinator_->graspState(), GraspState::kPlacingHeld);
+  answer(ArmRole::kGrasp, failed("place: the apple was lost on the way to the bin (the gripper reported holding nothing)"));
+  EXPECT_NE(coordinator_->graspState(), GraspState::kEmergencyStopped);
+  EXPECT_NE(coordinator_->graspState(), GraspState::kPlacingHeld);
+  EXPECT_NE(arms_.lastFor(ArmRole::kGrasp).kind, CommandKind::kStop);
   EXPECT_NE(activeKind(ArmRole::kGrasp), CommandKind::kPlace);
   EXPECT_EQ(journal_->progress().picked.count(1), 0U);
 }
