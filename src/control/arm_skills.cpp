@@ -2174,10 +2174,10 @@ std::vector<ArmSkills::Pull> ArmSkills::pulls(const Eigen::Vector3d& straight, c
                                               double radius, double length,
                                               const std::vector<planning::ObstacleSphere>& neighbours) const {
   // 30 degrees down from the straight pull, the straight pull, then 30 degrees down and to
-  // either side, to either side, up and to either side, and up. An apple hangs below the wood that bears it: its stem's twig, too thin
-  // for the wood map, and the branch within target_clearance_m, kept out of the map. Pulled
-  // straight back towards the arm, the held apple slides under that wood; tilted down it leaves
-  // it. On orchard_row seeds 11-15 (the trees' wood, `coharvest_sim --dump-tree`), of the 75
+  // either side, to either side, up and to either side, and up. An apple hangs below the wood
+  // that bears it: its stem's twig, too thin for the wood map, and the branch within
+  // target_clearance_m, kept out of the map. Pulled straight back towards the arm, the held
+  // apple slides under that wood; tilted down it leaves it. On orchard_row seeds 11-15 (the trees' wood, `coharvest_sim --dump-tree`), of the 75
   // apples within 0.9 m of the Grasp arm's shoulder, the apple pulled 15 cm straight back from
   // the shoulder's line comes into the wood for 18, tilted 30 degrees down for 8; of the seals lost
   // while pulling back (27 of 670 in the 44 orchard runs kept before session 22), nearly all were

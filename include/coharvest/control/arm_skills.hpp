@@ -311,12 +311,13 @@ class ArmSkills {
   /// The tool to `world_T_tcp` on the straight line: the straight joint move, else through IK
   /// points along the line when all of it is free; not planned otherwise (no search).
   [[nodiscard]] Motion lineMove(const Eigen::Isometry3d& world_T_tcp, const std::string& what);
-  /// The straight joint move to `world_T_tcp` (the tool turned as planToPose turns it) where the
-  /// TCP keeps within 1 cm of the line on it, else the IK points 1 cm apart along the line as
-  /// far as they are free (`whole_line`: only when all of it is), noted in `along_line`.
   /// How far the TCP comes off the straight line between the ends of `path` (joint-linear
   /// between its points), m.
   [[nodiscard]] double tcpStrayFromLine(const std::vector<core::JointVector6>& path) const;
+  /// The straight joint move to `world_T_tcp` (the tool turned as planToPose turns it) where the
+  /// TCP keeps within 1 cm of the line on it, else the IK points 1 cm apart along the line as
+  /// far as they are free (`whole_line`: only when all of it is), joined into the fewest
+  /// segments that keep within 1 cm, noted in `along_line`.
   [[nodiscard]] planning::MoveResult planStraightOrAlongLine(const core::JointVector6& start, const Eigen::Isometry3d& world_T_tcp,
                                                              bool whole_line, std::string& along_line);
   /// The scan's move to a looked-at view: the collision-free IK solution nearest the current
