@@ -590,6 +590,7 @@ void ArmSkills::updateWoodObstacles() {
     }
     obstacles.spheres.push_back(std::move(core));
   }
+  if (pre_grasp_target_) obstacles.spheres.push_back(*pre_grasp_target_);
   if (config_.grasp.known_apple_share > 0.0) {
     const std::lock_guard<std::mutex> lock(known_mutex_);
     for (const KnownApple& a : known_apples_) {
@@ -621,7 +622,10 @@ void ArmSkills::updateWoodObstacles() {
                                                  obstacles.spheres.end(), [](const planning::ObstacleSphere& c) {
                                                    return c.name.starts_with("the known apple at");
                                                  }));
-  const std::size_t cores = obstacles.spheres.size() - fixed_spheres - known;
+  const bool target_kept_out = pre_grasp_target_ &&
+                               std::any_of(obstacles.spheres.begin() + static_cast<std::ptrdiff_t>(fixed_spheres), obstacles.spheres.end(),
+                                           [&](const planning::ObstacleSphere& c) { return c.name == pre_grasp_target_->name; });
+  const std::size_t cores = obstacles.spheres.size() - fixed_spheres - known - (target_kept_out ? 1 : 0);
   wood_applied_ = true;
   known_applied_revision_ = known_revision;
   known_applied_target_ = known_target_;
@@ -635,6 +639,7 @@ void ArmSkills::updateWoodObstacles() {
   if (wood_map_) t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "") << (cores > 0 ? ", " : "");
   if (cores > 0) t << cores << (neighbours_whole_ ? " neighbour(s) kept out whole" : " neighbour core(s)");
   if (known > 0) t << (wood_map_ || cores > 0 ? ", " : "") << known << " known apple(s)";
+  if (target_kept_out) t << (wood_map_ || cores > 0 || known > 0 ? ", " : "") << "the apple approached kept out";
   t << " (octree " << build_ms << " ms)";
   timings_ += t.str();
 }
@@ -1905,6 +1910,14 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     const bool whole_first = iteration == 0 && keepsNeighboursWhole();
     std::vector<bool> retry(lines, !whole_first);
     std::string whole_refusal;
+    // On the way to the first pre-grasp pose the apple itself is an obstacle too: that pose can
+    // lie on another side of it than the arm (a line that keeps the cup off the wood by the apple
+    // goes first, and an In-Image path may end beside the apple). The servo's re-aims from there
+    // are millimetres, on the line's side.
+    if (iteration == 0) {
+      pre_grasp_target_ = planning::ObstacleSphere{centre, radius, "the apple approached at " + fmt(centre)};
+      ++neighbour_revision_;
+    }
     for (int pass = whole_first ? 0 : 1; pass < 2; ++pass) {
       for (std::size_t a = 0; a < lines; ++a) {
         if (pass == 1 && !retry[a]) continue;
@@ -1928,6 +1941,10 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
         timings_ += (timings_.empty() ? "" : "; ") + std::string("pre-grasp round the neighbours whole refused on every line (first: ") +
                     whole_refusal + ")";
       }
+    }
+    if (pre_grasp_target_) {
+      pre_grasp_target_.reset();
+      ++neighbour_revision_;
     }
     if (m.aborted) return aborted(m.reason);
     if (!m.ok) return fail(m.reason);

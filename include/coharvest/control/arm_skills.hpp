@@ -469,6 +469,11 @@ class ArmSkills {
   std::uint64_t neighbour_revision_ = 0;
   std::uint64_t neighbour_applied_revision_ = 0;
   bool neighbours_whole_ = false;  ///< the cores grown to pre_grasp_neighbour_share (preGraspMove)
+  /// The apple approached, whole, while the arm goes to its first pre-grasp pose (nullopt
+  /// otherwise): every other obstacle leaves it out, since the cup must reach it, and a move to a
+  /// pre-grasp pose on another side of it than the arm's swept the gripper through it (hil
+  /// paper_two_apples at 5df96b8: apple B knocked off at 138 N on a 1.7 s pre-grasp move).
+  std::optional<planning::ObstacleSphere> pre_grasp_target_;
   /// setKnownApples' latest list (any thread, under known_mutex_) and its revision; the control
   /// thread applies it in updateWoodObstacles, round known_target_.
   std::mutex known_mutex_;

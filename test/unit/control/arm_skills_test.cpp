@@ -2273,5 +2273,49 @@ TEST(ArmSkillsTest, ALineIsOpenOnlyWhenTheArmsOwnBranchIsFreeAllAlongIt) {
   EXPECT_EQ(rig.skills.motionTimings().find("blocked"), std::string::npos) << rig.skills.motionTimings();
 }
 
+TEST(ArmSkillsTest, OnTheWayToThePreGraspPoseTheGripperGoesRoundTheAppleItApproaches) {
+  // The arm begins behind A and below it (10 cm from its centre, 150 degrees round from the
+  // shoulder's line), looking at it. Its first approach is stopped on the line in by something no
+  // map shows; the next tries another line first, whose pre-grasp pose lies on the other side of
+  // A: the straight joint move there ran the gripper 2.8 cm into A (as on hil paper_two_apples at
+  // 5df96b8, where apple B was knocked off at 138 N). It goes round A instead.
+  const ArmTask task{6, SkillKind::kApproachAndGrasp, {}, kAppleA, 0.08};
+  Rig probe;
+  const CameraPoseModel poses(probe.model, probe.config.world_T_base);
+  const Eigen::Vector3d shoulder = probe.config.world_T_base * Eigen::Vector3d(0.0, 0.0, 0.089159);
+  const Eigen::Vector3d out = (kAppleA - shoulder).normalized();
+  const Eigen::Vector3d side = out.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d below = -side.cross(out).normalized();
+  const Eigen::Vector3d from_apple = -std::cos(150.0 * kDeg) * out + std::sin(150.0 * kDeg) * below;
+  const Eigen::Isometry3d behind =
+      ArmSkills::lookAtPose(kAppleA + 0.10 * from_apple, kAppleA, poses.worldTTcp(probe.config.initial_q).linear());
+  const core::UrInverseKinematics ik(probe.model, "base", "tcp");
+  const std::optional<core::JointVector6> start = ik.nearest(probe.config.world_T_base.inverse(Eigen::Isometry) * behind, probe.config.initial_q);
+  ASSERT_TRUE(start.has_value());
+  ArmConfig config = graspConfig();
+  config.initial_q = *start;
+  config.scan_viewpoints = {*start};
+  Rig rig(config);
+  rig.perception.apples = {kAppleA};
+  rig.driver.seals = sealsOnA(poses);
+  rig.driver.blocks = [&](const core::JointVector6& q) { return (poses.worldTTcp(q).translation() - kAppleA).norm() < 0.075; };
+  const SkillOutcome first = rig.skills.run(task);
+  ASSERT_FALSE(first.succeeded());
+  ASSERT_NE(first.reason.find("blocked"), std::string::npos) << first.reason;
+  rig.driver.blocks = nullptr;
+  const std::size_t from = rig.driver.trajectories.size();
+  const SkillOutcome second = rig.skills.run(task);
+  ASSERT_TRUE(second.succeeded()) << second.reason << " | " << rig.skills.motionTimings();
+  ASSERT_GT(rig.driver.trajectories.size(), from);
+  EXPECT_NE(rig.skills.motionTimings().find("blocked before on this apple tried last"), std::string::npos) << rig.skills.motionTimings();
+  // How near the gripper's cylinder comes to A's skin on the way to the pre-grasp pose.
+  const planning::JointTrajectory& pre = rig.driver.trajectories[from];
+  double nearest = std::numeric_limits<double>::infinity();
+  for (int k = 0; k <= 200; ++k) {
+    nearest = std::min(nearest, gripperClearance(poses.worldTTcp(pre.sample(pre.duration() * k / 200.0).position), kAppleA, 0.04));
+  }
+  EXPECT_GT(nearest, -0.002) << "the gripper passed " << -nearest << " m into the apple it approached | " << rig.skills.motionTimings();
+}
+
 }  // namespace
 }  // namespace coharvest::control
