@@ -125,3 +125,10 @@ wood_map:
   # voxelized) are no obstacles to its approach: at 0.06 m most contact poses on orchard_row
   # seed 12 were refused ("gripper_link touches the tree"; 1 of 20 picked, 3 at 0.10).
   target_clearance_m: 0.10
+  # Twigs (mapped wood no wider than this where the frames show it, along a line of voxels) this
+  # near the apple approached are no obstacle to its approach: they spring aside, and 7 of the
+  # 11 apples given up with 'no approach pose' on seeds 11-15 at 91fd291 had a link on an 8 mm
+  # twig at the pre-grasp or contact pose. The simulator's fruiting twigs are 8-12 mm, its
+  # scaffold branches 16-44 mm at their base. The pull back and PLACE keep them as obstacles.
+  twig_max_width_m: 0.016
+  twig_clearance_m: 0.25

@@ -398,7 +398,7 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
   }
   c.wood_map.enabled = c.role == ArmRole::kGrasp;
   if (const YAML::Node w = r.map(root, "wood_map", "wood_map")) {
-    r.checkKeys(w, "wood_map.", {"enabled", "voxel_m", "max_range_m", "target_clearance_m"});
+    r.checkKeys(w, "wood_map.", {"enabled", "voxel_m", "max_range_m", "target_clearance_m", "twig_max_width_m", "twig_clearance_m"});
     if (const YAML::Node e = w["enabled"]) {
       try {
         c.wood_map.enabled = e.as<bool>();
@@ -411,6 +411,10 @@ ArmConfig parseArmConfig(const std::string& yaml_text, const std::string& source
         r.number(w, "max_range_m", "wood_map.max_range_m", c.wood_map.max_range_m, 0.2, 3.0, true);
     c.wood_map.target_clearance_m =
         r.number(w, "target_clearance_m", "wood_map.target_clearance_m", c.wood_map.target_clearance_m, 0.0, 0.2);
+    c.wood_map.twig_max_width_m =
+        r.number(w, "twig_max_width_m", "wood_map.twig_max_width_m", c.wood_map.twig_max_width_m, 0.0, 0.05);
+    c.wood_map.twig_clearance_m =
+        r.number(w, "twig_clearance_m", "wood_map.twig_clearance_m", c.wood_map.twig_clearance_m, 0.0, 0.5);
   }
   c.heartbeat_hz = r.number(root, "heartbeat_hz", "heartbeat_hz", c.heartbeat_hz, 0.5, 100.0);
   c.status_hz = r.number(root, "status_hz", "status_hz", c.status_hz, 2.0, 100.0);

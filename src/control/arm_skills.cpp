@@ -381,6 +381,8 @@ ArmSkills::ArmSkills(ArmDriver& driver, PerceptionSource& perception, const core
     wood.max_depth_m = config.wood_map.max_range_m;
     wood.min_depth_m = std::min(wood.min_depth_m, wood.max_depth_m);
     wood.target_clearance_m = config.wood_map.target_clearance_m;
+    wood.twig_max_width_m = config.wood_map.twig_max_width_m;
+    wood.twig_clearance_m = config.wood_map.twig_clearance_m;
     wood_map_.emplace(wood);
   }
 }
@@ -569,11 +571,15 @@ void ArmSkills::updateWoodObstacles() {
     }
   }
   if (wood_applied_ && !cores_changed && wood_map_->revision() == wood_applied_revision_ &&
-      wood_target_ == wood_applied_target_ && felt_in == felt_applied_) {
+      wood_target_ == wood_applied_target_ && twigs_give_ == twigs_applied_ && felt_in == felt_applied_) {
     return;
   }
   planning::WorldObstacles obstacles = fixedObstacles(config_);
-  const std::size_t voxels = wood_map_ ? wood_map_->addTo(obstacles, wood_target_) : 0;
+  std::size_t twigs = 0;
+  const auto told = std::chrono::steady_clock::now();
+  const std::size_t voxels =
+      wood_map_ ? wood_map_->addTo(obstacles, wood_target_, twigs_give_ ? wood_target_ : std::nullopt, &twigs) : 0;
+  const double twig_ms = 1000.0 * std::chrono::duration<double>(std::chrono::steady_clock::now() - told).count();
   if (wood_map_) {
     obstacles.octree_resolution_m = config_.wood_map.voxel_m;
     for (std::size_t i = 0; i < felt_.size(); ++i) {
@@ -631,12 +637,19 @@ void ArmSkills::updateWoodObstacles() {
   known_applied_target_ = known_target_;
   wood_applied_revision_ = wood_map_ ? wood_map_->revision() : 0;
   wood_applied_target_ = wood_target_;
+  twigs_applied_ = twigs_give_;
   felt_applied_ = felt_in;
   neighbour_applied_revision_ = neighbour_revision_;
   std::ostringstream t;
   t.precision(0);
   t << std::fixed << (timings_.empty() ? "" : "; ");
-  if (wood_map_) t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "") << (cores > 0 ? ", " : "");
+  if (wood_map_) {
+    t << "wood map " << voxels << " voxels" << (felt_count > 0 ? " + " + std::to_string(felt_count) + " felt" : "")
+      << (twigs > 0 ? " (" + std::to_string(twigs) + " twig voxel(s) by the apple left out, told in " +
+                          std::to_string(std::lround(twig_ms)) + " ms)"
+                    : "")
+      << (cores > 0 ? ", " : "");
+  }
   if (cores > 0) t << cores << (neighbours_whole_ ? " neighbour(s) kept out whole" : " neighbour core(s)");
   if (known > 0) t << (wood_map_ || cores > 0 ? ", " : "") << known << " known apple(s)";
   if (target_kept_out) t << (wood_map_ || cores > 0 || known > 0 ? ", " : "") << "the apple approached kept out";
@@ -1396,6 +1409,8 @@ SkillOutcome ArmSkills::run(const ArmTask& task) {
   wood_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target
                  : task.kind == SkillKind::kPlace           ? held_centre_
                                                             : std::nullopt;
+  twigs_give_ = task.kind == SkillKind::kApproachAndGrasp && config_.wood_map.twig_clearance_m > 0.0 &&
+                config_.wood_map.twig_max_width_m > 0.0;
   // The known apples near the one approached or held are the approach's own looks' to place.
   known_target_ = task.kind == SkillKind::kApproachAndGrasp ? task.target : held_centre_;
   // A MOVE_ALONG takes the owed way back into its first leg; everything else begins where the

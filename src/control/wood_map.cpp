@@ -8,6 +8,9 @@
 #include <string_view>
 #include <unordered_map>
 
+#include <Eigen/Eigenvalues>
+#include <opencv2/imgproc.hpp>
+
 namespace coharvest::control {
 namespace {
 
@@ -126,6 +129,8 @@ void WoodMapConfig::validate() const {
   requireIn("WoodMapConfig.max_depth_m", max_depth_m, min_depth_m, 10.0);
   requireIn("WoodMapConfig.apple_box_growth", apple_box_growth, 0.0, 2.0);
   requireIn("WoodMapConfig.target_clearance_m", target_clearance_m, 0.0, 0.5);
+  requireIn("WoodMapConfig.twig_max_width_m", twig_max_width_m, 0.0, 0.1);
+  requireIn("WoodMapConfig.twig_clearance_m", twig_clearance_m, 0.0, 1.0);
   if (pixel_stride < 1 || pixel_stride > 64) {
     throw std::invalid_argument(fieldError("WoodMapConfig.pixel_stride", pixel_stride, "in [1, 64]"));
   }
@@ -162,6 +167,48 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
   // Readings per voxel in this frame: a wood surface gives a voxel tens of them, a stray pixel
   // of the right colour (a leaf's sunlit edge, a shadowed midrib) one or two.
   std::unordered_map<std::uint64_t, int> hits;
+  // How wide the wood is round each pixel, in pixels: twice its distance to the nearest pixel
+  // that is not wood, or is wood at another depth (a twig in front of the trunk is cut off the
+  // trunk's face by its depth, not its colour).
+  const bool widths = config_.twig_max_width_m > 0.0;
+  std::unordered_map<std::uint64_t, float> widest;  // this frame's, m
+  cv::Mat distance;
+  if (widths) {
+    cv::Mat wood(k.height, k.width, CV_8UC1, cv::Scalar(0));
+    for (int v = 0; v < k.height; ++v) {
+      const auto* colour = bgr.ptr<std::uint8_t>(v);
+      const auto* depth = depth_mm.ptr<std::uint16_t>(v);
+      auto* out_row = wood.ptr<std::uint8_t>(v);
+      for (int u = 0; u < k.width; ++u) {
+        const double z = 0.001 * depth[u];
+        if (depth[u] == 0 || z < config_.min_depth_m || z > config_.max_depth_m) continue;
+        const std::uint8_t* px = colour + 3 * u;
+        if (config_.colour.isWood(px[0], px[1], px[2])) out_row[u] = 255;
+      }
+    }
+    // A seam where the depth jumps more than a thick branch is deep: the nearer side keeps its
+    // own width, the farther one loses a pixel's.
+    constexpr int kSeamMm = 30;
+    cv::Mat cut = wood.clone();
+    for (int v = 0; v < k.height; ++v) {
+      const auto* depth = depth_mm.ptr<std::uint16_t>(v);
+      const auto* below = depth_mm.ptr<std::uint16_t>(std::min(v + 1, k.height - 1));
+      const auto* w = wood.ptr<std::uint8_t>(v);
+      const auto* w_below = wood.ptr<std::uint8_t>(std::min(v + 1, k.height - 1));
+      auto* c = cut.ptr<std::uint8_t>(v);
+      for (int u = 0; u < k.width; ++u) {
+        if (w[u] == 0) continue;
+        const int d = depth[u];
+        const bool right_jump = u + 1 < k.width && w[u + 1] != 0 && std::abs(depth[u + 1] - d) > kSeamMm && depth[u + 1] < d;
+        const bool down_jump = v + 1 < k.height && w_below[u] != 0 && std::abs(below[u] - d) > kSeamMm && below[u] < d;
+        const bool left_jump = u > 0 && w[u - 1] != 0 && std::abs(depth[u - 1] - d) > kSeamMm && depth[u - 1] < d;
+        const bool up_jump = v > 0 && wood.ptr<std::uint8_t>(v - 1)[u] != 0 &&
+                             std::abs(depth_mm.ptr<std::uint16_t>(v - 1)[u] - d) > kSeamMm && depth_mm.ptr<std::uint16_t>(v - 1)[u] < d;
+        if (right_jump || down_jump || left_jump || up_jump) c[u] = 0;
+      }
+    }
+    cv::distanceTransform(cut, distance, cv::DIST_L2, cv::DIST_MASK_5);
+  }
   const int stride = config_.pixel_stride;
   for (int v = 0; v < k.height; v += stride) {
     const auto* colour = bgr.ptr<std::uint8_t>(v);
@@ -187,7 +234,14 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
           world_T_camera * Eigen::Vector3d((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
       const Eigen::Vector3d index = (world / config_.voxel_size_m).array().floor();
       if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit) continue;
-      ++hits[voxelKey(index)];
+      const std::uint64_t key = voxelKey(index);
+      ++hits[key];
+      if (widths) {
+        // A pixel at depth z spans z / fx metres.
+        const auto width = static_cast<float>(2.0 * distance.at<float>(v, u) * z / k.fx);
+        float& w = widest[key];
+        w = std::max(w, width);
+      }
     }
   }
   for (const auto& [key, count] : hits) {
@@ -195,7 +249,12 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
     const auto axis = [&](unsigned shift) {
       return (static_cast<double>((key >> shift) & 0x1FFFFFU) - kIndexLimit + 0.5) * config_.voxel_size_m;
     };
-    map_.insertPoint(Eigen::Vector3d(axis(42U), axis(21U), axis(0U)));
+    const Eigen::Vector3d centre(axis(42U), axis(21U), axis(0U));
+    map_.insertPoint(centre);
+    if (widths && map_.occupied(centre)) {
+      float& w = widths_[key];
+      w = std::max(w, widest[key]);
+    }
   }
   out.new_voxels = map_.size() - before;
   if (out.new_voxels > 0) ++revision_;
@@ -251,11 +310,68 @@ std::size_t WoodMap::keepOnly(const std::function<bool(const Eigen::Vector3d&)>&
   // where a reading was).
   map_.clear();
   for (const Eigen::Vector3d& c : kept) map_.insertPoint(c);
+  if (!widths_.empty()) {
+    std::unordered_map<std::uint64_t, float> kept_widths;
+    for (const Eigen::Vector3d& c : kept) {
+      const std::uint64_t key = voxelKey((c / config_.voxel_size_m).array().floor());
+      if (const auto w = widths_.find(key); w != widths_.end()) kept_widths.emplace(key, w->second);
+    }
+    widths_ = std::move(kept_widths);
+  }
   ++revision_;
   return removed;
 }
 
-std::size_t WoodMap::addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around) const {
+std::optional<double> WoodMap::visibleWidth(const Eigen::Vector3d& world) const {
+  if (!map_.occupied(world)) return std::nullopt;
+  const Eigen::Vector3d index = (world / config_.voxel_size_m).array().floor();
+  if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit) return std::nullopt;
+  const auto w = widths_.find(voxelKey(index));
+  if (w == widths_.end()) return std::nullopt;
+  return w->second;
+}
+
+bool WoodMap::twig(const Eigen::Vector3d& world) const {
+  if (!(config_.twig_max_width_m > 0.0) || !map_.occupied(world)) return false;
+  const double s = config_.voxel_size_m;
+  // The neighbourhood is 6 cm round, at least two voxels: a surface's centres spread 1.5 cm or
+  // more across even at its edge or corner (a half or quarter disc of it), a twig's (within a
+  // voxel of its line) well under the 1.2 cm limit.
+  constexpr double kNeighbourhoodM = 0.06;
+  constexpr double kLineSpreadM = 0.012;
+  const int reach = std::max(2, static_cast<int>(std::ceil(kNeighbourhoodM / s - 1e-9)));
+  const Eigen::Vector3d index = (world / s).array().floor();
+  if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit - reach - 1) return false;
+  std::vector<Eigen::Vector3d> near;
+  for (int dx = -reach; dx <= reach; ++dx) {
+    for (int dy = -reach; dy <= reach; ++dy) {
+      for (int dz = -reach; dz <= reach; ++dz) {
+        const Eigen::Vector3d step(dx, dy, dz);
+        if (step.squaredNorm() > static_cast<double>(reach * reach)) continue;
+        const Eigen::Vector3d other = index + step;
+        const Eigen::Vector3d centre = (other.array() + 0.5) * s;
+        if (!map_.occupied(centre)) continue;
+        if (step.cwiseAbs().maxCoeff() <= 1.0) {
+          const auto w = widths_.find(voxelKey(other));
+          if (w == widths_.end() || w->second > config_.twig_max_width_m) return false;
+        }
+        near.push_back(centre);
+      }
+    }
+  }
+  if (near.size() < 3) return true;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& c : near) mean += c;
+  mean /= static_cast<double>(near.size());
+  Eigen::Matrix3d spread = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3d& c : near) spread += (c - mean) * (c - mean).transpose();
+  spread /= static_cast<double>(near.size());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pca(spread, Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(0.0, pca.eigenvalues()[1])) <= kLineSpreadM;
+}
+
+std::size_t WoodMap::addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around,
+                           const std::optional<Eigen::Vector3d>& twigs_around, std::size_t* twigs_left_out) const {
   if (!obstacles.occupied_points.empty() && obstacles.octree_resolution_m != config_.voxel_size_m) {
     throw std::invalid_argument("WoodMap::addTo: the obstacles already hold points at octree resolution " +
                                 std::to_string(obstacles.octree_resolution_m) + " m, not the map's " +
@@ -263,11 +379,17 @@ std::size_t WoodMap::addTo(planning::WorldObstacles& obstacles, const std::optio
   }
   obstacles.octree_resolution_m = config_.voxel_size_m;
   std::size_t added = 0;
+  std::size_t twigs = 0;
   for (const Eigen::Vector3d& c : map_.voxelCentres()) {
     if (clear_around && (c - *clear_around).norm() <= config_.target_clearance_m) continue;
+    if (twigs_around && (c - *twigs_around).norm() <= config_.twig_clearance_m && twig(c)) {
+      ++twigs;
+      continue;
+    }
     obstacles.occupied_points.push_back(c);
     ++added;
   }
+  if (twigs_left_out != nullptr) *twigs_left_out = twigs;
   return added;
 }
 

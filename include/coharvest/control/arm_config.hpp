@@ -168,6 +168,12 @@ struct WoodMapSettings {
   /// on lie ~9 cm from its centre, nearer once voxelized: at 0.06 most contact poses on
   /// orchard_row seed 12 were refused (1 of 20 picked, against 3 of 20 at 0.10).
   double target_clearance_m = 0.10;
+  /// [0, 0.05]: mapped wood no wider than this where the frames show it, along a line of voxels,
+  /// is a twig (WoodMap::twig); 0 tells none.
+  double twig_max_width_m = 0.0;
+  /// [0, 0.5]: the approach treats the twigs this near its apple as no obstacle (they spring
+  /// aside; ArmSkills' twigs_give_); 0: every twig is one.
+  double twig_clearance_m = 0.0;
 };
 
 /// Everything an arm process is configured with (deploy/config/<role>_arm.yaml). Loaded and

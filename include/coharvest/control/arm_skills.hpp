@@ -438,6 +438,12 @@ class ArmSkills {
   std::vector<BlockedLine> blocked_lines_;
   std::optional<WoodMap> wood_map_;
   std::optional<Eigen::Vector3d> wood_target_;  ///< the apple APPROACH_AND_GRASP is after
+  /// While APPROACH_AND_GRASP runs, the mapped twigs within wood_map.twig_clearance_m of its
+  /// apple are no obstacle (WoodMap::twig): they spring aside (orchard_row seeds 11-15 at
+  /// 91fd291: 7 of 11 apples given up with no approach pose had the gripper, camera or wrist on
+  /// an 8 mm twig at the pre-grasp or contact pose). The pull back still ranks its ways by all
+  /// the wood, so the held apple keeps off twigs where it can; PLACE has them back.
+  bool twigs_give_ = false;
   /// Where the arm stood still and published a viewpoint (its green nodes), and with which
   /// joints, oldest first: a waypoint whose look at the apple has no IK can still be reached as
   /// it was, and an apple missed from a node can be looked for again as the node first saw it.
@@ -486,6 +492,7 @@ class ArmSkills {
   bool wood_applied_ = false;
   std::uint64_t wood_applied_revision_ = 0;
   std::optional<Eigen::Vector3d> wood_applied_target_;
+  bool twigs_applied_ = false;
   std::vector<Eigen::Vector3d> felt_;  ///< feltWood()
   std::vector<bool> felt_applied_;     ///< which of felt_ the checker's obstacles hold
   double plan_s_ = -1.0;  ///< wall time of the last plan, for the motion's timing entry; < 0: none

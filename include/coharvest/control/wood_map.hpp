@@ -5,6 +5,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -51,6 +52,14 @@ struct WoodMapConfig {
   /// Voxels within this distance (m) of the apple being approached are not obstacles for that
   /// approach: its stem and the branch it hangs on are right there, and the cup must reach it.
   double target_clearance_m = 0.06;
+  /// Wood at most this wide (m) where the frames show it widest, on a voxel whose neighbourhood
+  /// is a line, not a surface, is a twig (see WoodMap::twig). 0: no voxel is a twig. The
+  /// simulator's fruiting twigs are 8-12 mm thick, its scaffold branches 16-44 mm at their base;
+  /// an 8 mm twig 15 cm out from where it grows gives ~1.6 kN/m (Euler-Bernoulli, E 9 GPa),
+  /// a 34 mm branch there ~65 kN/m.
+  double twig_max_width_m = 0.0;
+  /// Twig voxels within this distance (m) of addTo's `twigs_around` are no obstacle.
+  double twig_clearance_m = 0.0;
   int pixel_stride = 2;          ///< every n-th pixel in u and v (2: 1/4 of a 640x480 frame)
   /// A voxel enters the map only when one frame puts at least this many wood readings in it.
   int min_frame_hits = 3;
@@ -102,9 +111,25 @@ class WoodMap {
                          const std::vector<Eigen::VectorXd>& path, double margin_m, double max_step_rad);
 
   /// Appends the voxel centres, less those within config().target_clearance_m of
-  /// `clear_around` (when given), to `obstacles` at the map's resolution (see
-  /// planning::OccupancyMap::addTo). Returns the number appended.
-  std::size_t addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around) const;
+  /// `clear_around` (when given) and the twigs within config().twig_clearance_m of
+  /// `twigs_around` (when given; their number goes to `twigs_left_out` when that is not null),
+  /// to `obstacles` at the map's resolution (see planning::OccupancyMap::addTo). Returns the
+  /// number appended.
+  std::size_t addTo(planning::WorldObstacles& obstacles, const std::optional<Eigen::Vector3d>& clear_around,
+                    const std::optional<Eigen::Vector3d>& twigs_around = std::nullopt,
+                    std::size_t* twigs_left_out = nullptr) const;
+
+  /// The widest the wood in the voxel holding `world` has looked in any frame (m): twice the
+  /// distance from its pixel to the nearest pixel that is not wood or lies at another depth,
+  /// at its depth. Empty for a voxel not in the map or when twigs are not told
+  /// (config().twig_max_width_m = 0).
+  [[nodiscard]] std::optional<double> visibleWidth(const Eigen::Vector3d& world) const;
+  /// Whether the voxel holding `world` is a twig's: it and every mapped voxel beside it (26
+  /// neighbours) looked at most config().twig_max_width_m wide, and the mapped voxels within
+  /// 6 cm (at least two voxels) of it lie along a line (the second principal spread of their
+  /// centres at most 1.2 cm; the trunk's face spreads 1.5 cm or more, at its edges too). A wide branch or the trunk partly
+  /// hidden by leaves shows narrow strips: the width alone would call them twigs.
+  [[nodiscard]] bool twig(const Eigen::Vector3d& world) const;
 
   [[nodiscard]] std::size_t size() const { return map_.size(); }
   [[nodiscard]] bool empty() const { return map_.empty(); }
@@ -121,6 +146,8 @@ class WoodMap {
 
   WoodMapConfig config_;
   planning::OccupancyMap map_;
+  /// visibleWidth per voxel key (only while twig_max_width_m > 0).
+  std::unordered_map<std::uint64_t, float> widths_;
   std::uint64_t revision_ = 0;
 };
 

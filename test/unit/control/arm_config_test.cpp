@@ -344,6 +344,23 @@ TEST(ArmConfigTest, WoodMapIsOnForTheGraspArmAndValidated) {
   EXPECT_TRUE(loadArmConfig(dir / "grasp_arm.yaml").wood_map.enabled);
 }
 
+TEST(ArmConfigTest, TwigsAreToldOnlyWhereConfiguredAndBounded) {
+  const ArmConfig plain = parseArmConfig(kValid, "arm.yaml");
+  EXPECT_DOUBLE_EQ(plain.wood_map.twig_max_width_m, 0.0);
+  EXPECT_DOUBLE_EQ(plain.wood_map.twig_clearance_m, 0.0);
+  const ArmConfig c = parseArmConfig(kValid + "wood_map: {twig_max_width_m: 0.016, twig_clearance_m: 0.25}\n", "arm.yaml");
+  EXPECT_DOUBLE_EQ(c.wood_map.twig_max_width_m, 0.016);
+  EXPECT_DOUBLE_EQ(c.wood_map.twig_clearance_m, 0.25);
+  EXPECT_NE(errorOf(kValid + "wood_map: {twig_max_width_m: 0.2}\n").find("field 'wood_map.twig_max_width_m' is 0.2; it must lie in"),
+            std::string::npos);
+  EXPECT_NE(errorOf(kValid + "wood_map: {twig_clearance_m: -1}\n").find("field 'wood_map.twig_clearance_m' is -1; it must lie in"),
+            std::string::npos);
+  const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
+  const ArmConfig orchard = loadArmConfig(dir / "grasp_arm_orchard_row.yaml");
+  EXPECT_GT(orchard.wood_map.twig_max_width_m, 0.0);
+  EXPECT_GT(orchard.wood_map.twig_clearance_m, orchard.wood_map.target_clearance_m);
+}
+
 
 TEST(ArmConfigTest, NeighbourCoresAreOffByDefaultBoundedAndShippedForTheGraspArm) {
   EXPECT_DOUBLE_EQ(parseArmConfig(kValid, "arm.yaml").grasp.neighbour_core_share, 0.0);

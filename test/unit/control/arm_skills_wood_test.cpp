@@ -173,6 +173,99 @@ TEST(ArmSkillsWoodTest, WhereOnlyAPullBetweenDownAndASideIsClearItGoesFirst) {
   EXPECT_EQ(std::unique(names.begin(), names.end()), names.end()) << "two pulls share a name in the motion log";
 }
 
+/// Frames taken at `at` show a vertical bark strip (a twig) `width_px` wide round the image's
+/// middle column at `mm`, leaves and no depth elsewhere; frames taken anywhere else show nothing
+/// with depth: the twig stays where the first look put it.
+class FakeTwigDriver : public FakeArmDriver {
+ public:
+  FakeTwigDriver(const core::JointVector6& q0, std::uint16_t mm, int width_px) : FakeArmDriver(q0), at_(q0), mm_(mm), width_px_(width_px) {}
+  std::shared_ptr<const CameraFrame> newestFrame() const override {
+    const std::shared_ptr<const CameraFrame> plain = FakeArmDriver::newestFrame();
+    if (!plain) return plain;
+    auto frame = std::make_shared<CameraFrame>(*plain);
+    const int w = frame->intrinsics.width;
+    const int h = frame->intrinsics.height;
+    frame->bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(44, 101, 60));
+    frame->depth_mm = cv::Mat(h, w, CV_16UC1, cv::Scalar(0));
+    if ((frame->joints - at_).cwiseAbs().maxCoeff() < 1e-4) {
+      const cv::Rect strip(w / 2 - width_px_ / 2, 0, width_px_, h);
+      frame->bgr(strip).setTo(cv::Scalar(66, 77, 89));
+      frame->depth_mm(strip).setTo(cv::Scalar(mm_));
+    }
+    return frame;
+  }
+
+ private:
+  core::JointVector6 at_;
+  std::uint16_t mm_;
+  int width_px_;
+};
+
+struct TwigRig {
+  explicit TwigRig(double twig_clearance_m)
+      : config([&] {
+          ArmConfig c = graspConfig(true);
+          c.wood_map.voxel_m = 0.01;
+          c.wood_map.twig_max_width_m = 0.016;
+          c.wood_map.twig_clearance_m = twig_clearance_m;
+          return c;
+        }()),
+        model(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"))),
+        // 14 px at 0.24 m: a 5.5 mm twig.
+        driver(config.initial_q, 240, 14),
+        perception(CameraPoseModel(model, config.world_T_base)),
+        source(driver, perception),
+        skills(driver, source, model, config, core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0}, {}) {}
+
+  ArmConfig config;
+  core::RobotModel model;
+  FakeTwigDriver driver;
+  FakeFramePerception perception;
+  SynchronousPerception source;
+  ArmSkills skills;
+};
+
+TEST(ArmSkillsWoodTest, AnApproachPassesATwigByItsAppleButOtherMovesKeepOffIt) {
+  for (const double clearance : {0.25, 0.0}) {
+    SCOPED_TRACE("twig_clearance_m " + std::to_string(clearance));
+    TwigRig rig(clearance);
+    const SkillOutcome scan = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});
+    ASSERT_TRUE(scan.succeeded()) << scan.reason;
+    ASSERT_NE(rig.skills.woodMap(), nullptr);
+    const Eigen::Isometry3d camera = rig.skills.poses().worldTCamera(rig.config.initial_q);
+    const Eigen::Vector3d ahead = camera.linear().col(2);
+    const Eigen::Vector3d on_twig = camera * Eigen::Vector3d(0.0, 0.0, 0.245);
+    ASSERT_TRUE(rig.skills.woodMap()->occupied(on_twig));
+    EXPECT_TRUE(rig.skills.woodMap()->twig(on_twig));
+    // The apple 16 cm behind the twig: outside target_clearance_m, inside twig_clearance_m.
+    const Eigen::Vector3d apple = camera.translation() + 0.40 * ahead;
+    rig.perception.apples = {apple};
+    rig.driver.seals = [&](const core::JointVector6& q) {
+      return std::abs((apple - rig.skills.poses().worldTTcp(q).translation()).norm() - 0.04) <= 0.012;
+    };
+    const SkillOutcome approach = rig.skills.run(ArmTask{3, SkillKind::kApproachAndGrasp, {}, apple, 0.08});
+    ASSERT_TRUE(approach.succeeded()) << approach.reason << " | " << rig.skills.motionTimings();
+    const std::string timings = rig.skills.motionTimings();
+    if (clearance > 0.0) {
+      // Straight on, through the twig: the first line, not turned.
+      EXPECT_NE(timings.find("twig voxel(s) by the apple left out"), std::string::npos) << timings;
+      EXPECT_EQ(timings.find("approached along axis"), std::string::npos) << timings;
+    } else {
+      // The twig refused the straight line: another axis, with the wrist turned.
+      EXPECT_EQ(timings.find("twig voxel(s)"), std::string::npos) << timings;
+      EXPECT_NE(timings.find("approached along axis"), std::string::npos) << timings;
+    }
+    // PLACE has the twig back (its obstacles are rebuilt without leaving it out): only the
+    // approach may pass it.
+    const SkillOutcome place = rig.skills.run(ArmTask{4, SkillKind::kPlace, {}, std::nullopt, 0.0});
+    EXPECT_TRUE(place.succeeded()) << place.reason;
+    if (clearance > 0.0) {
+      EXPECT_NE(rig.skills.motionTimings().find("wood map "), std::string::npos) << rig.skills.motionTimings();
+      EXPECT_EQ(rig.skills.motionTimings().find("twig voxel(s)"), std::string::npos) << rig.skills.motionTimings();
+    }
+  }
+}
+
 TEST(ArmSkillsWoodTest, WoodSeenAtAViewpointBlocksTheMoveThroughIt) {
   WoodRig rig(true);
   const SkillOutcome scan = rig.skills.run(ArmTask{1, SkillKind::kScan, {}, std::nullopt, 0.0});

@@ -203,6 +203,131 @@ TEST(WoodMap, TheApproachedApplesSurroundingsAreNoObstacle) {
   for (const Eigen::Vector3d& p : cleared.occupied_points) EXPECT_GT((p - target).norm(), 0.06) << p.transpose();
 }
 
+/// Leaves at 0.8 m with vertical bark strips drawn on: `width_px` columns from `first`, at `mm`.
+struct StripFrame {
+  cv::Mat bgr{480, 640, CV_8UC3, cv::Scalar(kLeaf[0], kLeaf[1], kLeaf[2])};
+  cv::Mat depth{480, 640, CV_16UC1, cv::Scalar(800)};
+  void strip(int first, int width_px, std::uint16_t mm, int top = 0, int bottom = 480) {
+    const cv::Rect r(first, top, width_px, bottom - top);
+    bgr(r).setTo(cv::Scalar(kBark[0], kBark[1], kBark[2]));
+    depth(r).setTo(cv::Scalar(mm));
+  }
+  /// Where column `u` (its centre) lies at depth `z_m`, in the camera frame (world here).
+  static double x(double u, double z_m) { return (u + 0.5 - 320.0) / 600.0 * z_m; }
+};
+
+WoodMapConfig twigConfig() {
+  WoodMapConfig c;
+  c.voxel_size_m = 0.01;  // as grasp_arm_orchard_row.yaml
+  c.twig_max_width_m = 0.016;
+  c.twig_clearance_m = 0.25;
+  return c;
+}
+
+/// The map's voxels with centres within `x_from`..`x_to` (camera x), as twig or not.
+std::pair<int, int> twigsAndOthers(const WoodMap& map, double x_from, double x_to) {
+  std::pair<int, int> n{0, 0};
+  for (const Eigen::Vector3d& c : map.map().voxelCentres()) {
+    if (c.x() < x_from || c.x() > x_to) continue;
+    (map.twig(c) ? n.first : n.second) += 1;
+  }
+  return n;
+}
+
+TEST(WoodMap, ATwigIsToldFromABranchAndFromTheTrunk) {
+  // At 0.5 m and fx 600 a pixel is 0.83 mm: a twig 10 px wide (8 mm), a branch 40 px (33 mm), the
+  // trunk 140 px (117 mm).
+  StripFrame f;
+  f.strip(100, 10, 500);
+  f.strip(250, 40, 500);
+  f.strip(420, 140, 500);
+  WoodMap map(twigConfig());
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {});
+  const double z = 0.5;
+  const std::pair<int, int> twig = twigsAndOthers(map, StripFrame::x(100, z) - 0.01, StripFrame::x(109, z) + 0.01);
+  const std::pair<int, int> branch = twigsAndOthers(map, StripFrame::x(250, z) - 0.01, StripFrame::x(289, z) + 0.01);
+  const std::pair<int, int> trunk = twigsAndOthers(map, StripFrame::x(420, z) - 0.01, StripFrame::x(559, z) + 0.01);
+  EXPECT_GT(twig.first, 20);
+  EXPECT_EQ(twig.second, 0);
+  EXPECT_EQ(branch.first, 0);
+  EXPECT_GT(branch.second, 60);
+  EXPECT_EQ(trunk.first, 0);
+  EXPECT_GT(trunk.second, 200);
+  // How wide each looked: the twig's 10 px are 8.3 mm (a pixel more at its ridge), the branch's
+  // middle 33 mm.
+  const std::optional<double> twig_width = map.visibleWidth(Eigen::Vector3d(StripFrame::x(104.5, z), 0.0, z));
+  ASSERT_TRUE(twig_width.has_value());
+  EXPECT_NEAR(*twig_width, 0.0092, 0.0015);
+  const std::optional<double> branch_width = map.visibleWidth(Eigen::Vector3d(StripFrame::x(269.5, z), 0.0, z));
+  ASSERT_TRUE(branch_width.has_value());
+  EXPECT_NEAR(*branch_width, 0.034, 0.003);
+  // Not told at all by default.
+  WoodMap plain;
+  (void)plain.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {});
+  EXPECT_FALSE(plain.visibleWidth(Eigen::Vector3d(StripFrame::x(104.5, z), 0.0, z)).has_value());
+  for (const Eigen::Vector3d& c : plain.map().voxelCentres()) EXPECT_FALSE(plain.twig(c)) << c.transpose();
+}
+
+TEST(WoodMap, ATwigBeforeTheTrunkIsCutOffItByDepthAndTheTrunkBehindLeavesIsNoTwig) {
+  // The twig at 0.45 m across the trunk's face at 0.6 m: one bark-coloured region, two depths.
+  StripFrame f;
+  f.strip(300, 150, 600);
+  f.strip(370, 10, 450);
+  // Leaves across the trunk every 12 rows leave it 8 px strips: each as narrow as a twig, together
+  // a surface.
+  f.strip(60, 150, 600);
+  for (int v = 0; v < 480; v += 12) {
+    f.bgr(cv::Rect(60, v, 150, 4)).setTo(cv::Scalar(kLeaf[0], kLeaf[1], kLeaf[2]));
+    f.depth(cv::Rect(60, v, 150, 4)).setTo(cv::Scalar(580));
+  }
+  WoodMap map(twigConfig());
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {});
+  int twig_voxels = 0;
+  int behind = 0;
+  for (const Eigen::Vector3d& c : map.map().voxelCentres()) {
+    if (c.z() < 0.5) {
+      EXPECT_TRUE(map.twig(c)) << "the twig's voxel " << c.transpose() << " width " << map.visibleWidth(c).value_or(-1.0);
+      ++twig_voxels;
+    } else {
+      EXPECT_FALSE(map.twig(c)) << "the trunk's voxel " << c.transpose() << " width " << map.visibleWidth(c).value_or(-1.0);
+      ++behind;
+    }
+  }
+  EXPECT_GT(twig_voxels, 15);
+  EXPECT_GT(behind, 300);
+  // The striped trunk's strips did look narrow: the line test is what keeps them wood.
+  const std::optional<double> strip = map.visibleWidth(Eigen::Vector3d(StripFrame::x(135, 0.6), (6 - 239.5) / 600.0 * 0.6, 0.6));
+  ASSERT_TRUE(strip.has_value());
+  EXPECT_LT(*strip, 0.016);
+}
+
+TEST(WoodMap, TwigsNearTheAppleApproachedAreLeftOutAndTheRestStays) {
+  StripFrame f;
+  f.strip(100, 10, 500);  // a twig at x = -0.18 m
+  f.strip(300, 10, 500);  // one at x = -0.01 m
+  f.strip(420, 40, 500);  // a branch at x = +0.1 m
+  WoodMap map(twigConfig());
+  (void)map.insertFrame(f.bgr, f.depth, intrinsics(), Eigen::Isometry3d::Identity(), {});
+  const Eigen::Vector3d apple(0.05, 0.0, 0.55);  // 6 cm from the near twig, 23 cm from the far one
+  planning::WorldObstacles all;
+  planning::WorldObstacles approach;
+  std::size_t left_out = 0;
+  const std::size_t everything = map.addTo(all, std::nullopt);
+  const std::size_t kept = map.addTo(approach, std::nullopt, apple, &left_out);
+  EXPECT_EQ(everything, map.size());
+  EXPECT_GT(left_out, 30U);
+  EXPECT_EQ(kept + left_out, everything);
+  bool branch_kept = false;
+  for (const Eigen::Vector3d& p : approach.occupied_points) {
+    EXPECT_FALSE((p - apple).norm() <= 0.25 && map.twig(p)) << p.transpose();
+    branch_kept = branch_kept || p.x() > 0.08;
+  }
+  EXPECT_TRUE(branch_kept);
+  // The far twig's top and bottom lie beyond 0.25 m of the apple: still obstacles.
+  EXPECT_TRUE(std::any_of(approach.occupied_points.begin(), approach.occupied_points.end(),
+                          [&](const Eigen::Vector3d& p) { return p.x() < -0.15 && map.twig(p); }));
+}
+
 TEST(WoodMap, CarvingRemovesOnlyWhatTheArmOverlaps) {
   const core::RobotModel model = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
   WoodMap map;
