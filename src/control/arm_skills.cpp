@@ -1118,7 +1118,7 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
   if (path.size() < 2) return move;
   const double short_m = (world_T_tcp.translation() - poses_.worldTTcp(path.back()).translation()).norm();
   if (whole_line && short_m > 1e-3) return move;
-  // Every step is a stop (rest-to-rest timing): a 15 cm pull in 16 steps took 4 s. So from
+  // Every step was a stop (rest-to-rest timing): a 15 cm pull in 16 steps took 4 s. So from
   // each point kept, the farthest point whose straight joint move keeps within kMostStrayM of
   // the line and is free: a move to a solution on the arm's own elbow and wrist bows far less
   // than one to another branch, and the line needs a few segments, not one per centimetre.
@@ -1142,7 +1142,10 @@ planning::MoveResult ArmSkills::planStraightOrAlongLine(const core::JointVector6
   move.reason.clear();
   move.direct = false;
   move.path = std::move(path);
-  move.trajectory = planning::timeParameterize(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
+  // And the segments as one move, the arm passing each kept point at speed: they lie within
+  // kMostStrayM of one line, so the joints turn little there. Rest-to-rest, a 15 cm pull in
+  // 3 segments took 2.4 s, a pre-grasp line in 2 segments 2.2 s (orchard_row at 91fd291).
+  move.trajectory = planning::timeAsOneMove(move.path, velocityLimits(model_, config_), config_.motion.acceleration_rad_s2);
   return move;
 }
 
@@ -1183,12 +1186,7 @@ ArmSkills::Motion ArmSkills::guardedMove(const Eigen::Isometry3d& world_T_tcp, d
     // Slowed as a whole (every segment's times stretched alike), so the checked straight path
     // and the trapezoid's shape stay as planned.
     const double travel = (poses_.worldTTcp(move.path.back()).translation() - poses_.worldTTcp(start).translation()).norm();
-    const double stretch = std::max(1.0, travel / tcp_speed_m_s / move.trajectory.duration());
-    for (planning::TrajectorySegment& segment : move.trajectory.segments) {
-      segment.start_time_s *= stretch;
-      segment.duration_s *= stretch;
-      segment.accel_time_s *= stretch;
-    }
+    planning::stretchTrajectory(move.trajectory, std::max(1.0, travel / tcp_speed_m_s / move.trajectory.duration()));
   }
   plan_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - planning_began).count();
   if (!along_line.empty()) timings_ += (timings_.empty() ? "" : "; ") + what.substr(0, what.find(" (")) + along_line;

@@ -703,6 +703,45 @@ bool ArmCollisionChecker::motionIsFree(const Eigen::VectorXd& a, const Eigen::Ve
 // ---------------------------------------------------------------------------------------------
 // Timing
 
+namespace {
+struct Trapezoid {
+  double s = 0.0;
+  double sd = 0.0;
+  double sdd = 0.0;
+};
+/// Normalised progress s in [0, 1] of a rest-to-rest move of duration T: accelerate for ta,
+/// cruise, brake for ta; `local` is clamped to [0, T].
+Trapezoid trapezoidAt(double T, double ta, double local) {
+  const double accel = 1.0 / (ta * (T - ta));
+  const double peak = accel * ta;
+  local = std::clamp(local, 0.0, T);
+  Trapezoid out;
+  if (local < ta) {
+    out.s = 0.5 * accel * local * local;
+    out.sd = accel * local;
+    out.sdd = accel;
+  } else if (local <= T - ta) {
+    out.s = 0.5 * accel * ta * ta + peak * (local - ta);
+    out.sd = peak;
+  } else {
+    const double rest = T - local;
+    out.s = 1.0 - 0.5 * accel * rest * rest;
+    out.sd = accel * rest;
+    out.sdd = -accel;
+  }
+  return out;
+}
+/// When that move's progress reaches `s` (in [0, 1]).
+double trapezoidTimeOf(double T, double ta, double s) {
+  const double accel = 1.0 / (ta * (T - ta));
+  const double s_accel = 0.5 * accel * ta * ta;
+  s = std::clamp(s, 0.0, 1.0);
+  if (s <= s_accel) return std::sqrt(2.0 * s / accel);
+  if (s <= 1.0 - s_accel) return ta + (s - s_accel) / (accel * ta);
+  return T - std::sqrt(2.0 * (1.0 - s) / accel);
+}
+}  // namespace
+
 double JointTrajectory::duration() const {
   return segments.empty() ? 0.0 : segments.back().start_time_s + segments.back().duration_s;
 }
@@ -714,32 +753,24 @@ JointTrajectorySample JointTrajectory::sample(double t) const {
                              [](double time, const TrajectorySegment& s) { return time < s.start_time_s; });
   const TrajectorySegment& seg = *std::prev(it == segments.begin() ? std::next(it) : it);
   const core::JointVector6 delta = seg.to - seg.from;
-  const double T = seg.duration_s;
-  const double ta = seg.accel_time_s;
+  const bool grouped = seg.group_duration_s > 0.0 && seg.sigma_to > seg.sigma_from;
+  const double T = grouped ? seg.group_duration_s : seg.duration_s;
+  const double ta = grouped ? seg.group_accel_time_s : seg.accel_time_s;
   JointTrajectorySample out;
   if (T <= 0.0) {
     out.position = seg.to;
     return out;
   }
-  // Normalised progress s in [0, 1]: accelerate for ta, cruise, brake for ta.
-  const double accel = 1.0 / (ta * (T - ta));
-  const double peak = accel * ta;
-  const double local = std::clamp(t - seg.start_time_s, 0.0, T);
-  double s = 0.0;
-  double sd = 0.0;
-  double sdd = 0.0;
-  if (local < ta) {
-    s = 0.5 * accel * local * local;
-    sd = accel * local;
-    sdd = accel;
-  } else if (local <= T - ta) {
-    s = 0.5 * accel * ta * ta + peak * (local - ta);
-    sd = peak;
-  } else {
-    const double rest = T - local;
-    s = 1.0 - 0.5 * accel * rest * rest;
-    sd = accel * rest;
-    sdd = -accel;
+  const Trapezoid profile = trapezoidAt(T, ta, t - (grouped ? seg.group_start_time_s : seg.start_time_s));
+  double s = profile.s;
+  double sd = profile.sd;
+  double sdd = profile.sdd;
+  if (grouped) {
+    // The group's progress, read as this segment's own.
+    const double share = seg.sigma_to - seg.sigma_from;
+    s = std::clamp((s - seg.sigma_from) / share, 0.0, 1.0);
+    sd /= share;
+    sdd /= share;
   }
   // Within the segment's ends, whatever the rounding: from + 1.0 * (to - from) can land an ulp
   // past `to`, and an end at a joint limit (wrist_3 at -2 pi) then made the sim refuse the whole
@@ -791,6 +822,64 @@ JointTrajectory timeParameterize(const std::vector<core::JointVector6>& path, co
     trajectory.segments.push_back(seg);
   }
   return trajectory;
+}
+
+JointTrajectory timeAsOneMove(const std::vector<core::JointVector6>& path, const core::JointVector6& velocity_limits,
+                              double acceleration_limit) {
+  // The same checks, and the one-segment answer.
+  JointTrajectory apart = timeParameterize(path, velocity_limits, acceleration_limit);
+  if (apart.segments.size() < 2) return apart;
+  // Each segment's time at full speed (its slowest joint's) is its share of the progress: at the
+  // cruise every segment then takes that time, within every joint's limit.
+  std::vector<double> cruise_s;
+  std::vector<double> largest_rad;
+  double total_s = 0.0;
+  for (const TrajectorySegment& seg : apart.segments) {
+    const core::JointVector6 delta = (seg.to - seg.from).cwiseAbs();
+    cruise_s.push_back(delta.cwiseQuotient(velocity_limits).maxCoeff());
+    largest_rad.push_back(delta.maxCoeff());
+    total_s += cruise_s.back();
+  }
+  const double v = 1.0 / total_s;  // progress per second at the cruise
+  double a = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < cruise_s.size(); ++i) a = std::min(a, cruise_s[i] / total_s * acceleration_limit / largest_rad[i]);
+  double T = 0.0;
+  double ta = 0.0;
+  if (v * v / a <= 1.0) {
+    ta = v / a;
+    T = 1.0 / v + v / a;
+  } else {
+    ta = std::sqrt(1.0 / a);
+    T = 2.0 * ta;
+  }
+  JointTrajectory one;
+  double sigma = 0.0;
+  for (std::size_t i = 0; i < apart.segments.size(); ++i) {
+    TrajectorySegment seg = apart.segments[i];
+    seg.sigma_from = sigma;
+    seg.sigma_to = i + 1 == apart.segments.size() ? 1.0 : sigma + cruise_s[i] / total_s;
+    sigma = seg.sigma_to;
+    seg.group_start_time_s = 0.0;
+    seg.group_duration_s = T;
+    seg.group_accel_time_s = ta;
+    seg.start_time_s = trapezoidTimeOf(T, ta, seg.sigma_from);
+    seg.duration_s = trapezoidTimeOf(T, ta, seg.sigma_to) - seg.start_time_s;
+    seg.accel_time_s = 0.0;
+    one.segments.push_back(seg);
+  }
+  one.segments.front().start_time_s = 0.0;
+  return one;
+}
+
+void stretchTrajectory(JointTrajectory& trajectory, double factor) {
+  for (TrajectorySegment& segment : trajectory.segments) {
+    segment.start_time_s *= factor;
+    segment.duration_s *= factor;
+    segment.accel_time_s *= factor;
+    segment.group_start_time_s *= factor;
+    segment.group_duration_s *= factor;
+    segment.group_accel_time_s *= factor;
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -197,6 +197,14 @@ struct TrajectorySegment {
   double start_time_s = 0.0;
   double duration_s = 0.0;
   double accel_time_s = 0.0;  ///< time spent accelerating (and, symmetrically, braking)
+  /// Segments timed as one move (timeAsOneMove) share one trapezoid over their joint progress
+  /// sigma in [0, 1], of which this segment covers [sigma_from, sigma_to]; the arm passes its
+  /// ends without stopping. group_duration_s = 0: the segment is its own rest-to-rest move.
+  double group_start_time_s = 0.0;
+  double group_duration_s = 0.0;
+  double group_accel_time_s = 0.0;
+  double sigma_from = 0.0;
+  double sigma_to = 1.0;
 };
 
 struct JointTrajectorySample {
@@ -220,6 +228,21 @@ struct JointTrajectory {
 [[nodiscard]] JointTrajectory timeParameterize(const std::vector<core::JointVector6>& path,
                                                const core::JointVector6& velocity_limits,
                                                double acceleration_limit);
+
+/// Times a joint path as one move: a single trapezoid over the whole path, the arm passing
+/// every inner waypoint at speed, each segment still the straight joint move between its ends
+/// (the path checked is the path driven). Each segment's share of the progress is the time its
+/// slowest joint needs at full speed, so that every joint keeps within `velocity_limits` on
+/// every segment at the cruise; the acceleration is the least any segment allows. Meant for
+/// paths whose segments nearly line up (IK points along a Cartesian line): at an inner
+/// waypoint the joint velocities change direction at once, by as much as the segments turn.
+/// A path of one segment is timed as timeParameterize times it. Throws std::invalid_argument
+/// for non-positive limits.
+[[nodiscard]] JointTrajectory timeAsOneMove(const std::vector<core::JointVector6>& path,
+                                            const core::JointVector6& velocity_limits, double acceleration_limit);
+
+/// Multiplies every time of `trajectory` by `factor` (>= 1 slows it), segments and groups alike.
+void stretchTrajectory(JointTrajectory& trajectory, double factor);
 
 struct JointSpacePlannerConfig {
   CollisionCheckConfig collision;

@@ -413,9 +413,27 @@ TEST(ArmSkillsTest, ThePullBackKeepsTheHeldAppleOnItsLineWhereTheStraightJointMo
     }
   }
   EXPECT_LE(stray, 0.0101) << rig.skills.motionTimings();
-  // A few segments, not a stop every centimetre: each is rest-to-rest.
+  // A few segments, not a stop every centimetre, and timed as one move: the arm passes the
+  // inner points at speed.
+  ASSERT_GE(pull.segments.size(), 2U) << rig.skills.motionTimings();
   EXPECT_LE(pull.segments.size(), 4U) << rig.skills.motionTimings();
   EXPECT_NE(rig.skills.motionTimings().find("strays"), std::string::npos) << rig.skills.motionTimings();
+  for (std::size_t i = 1; i < pull.segments.size(); ++i) {
+    EXPECT_GT(pull.sample(pull.segments[i].start_time_s).velocity.norm(), 0.05) << "the pull stops at its point " << i;
+  }
+  const planning::JointTrajectory apart = planning::timeParameterize(
+      [&] {
+        std::vector<core::JointVector6> points{pull.segments.front().from};
+        for (const planning::TrajectorySegment& seg : pull.segments) points.push_back(seg.to);
+        return points;
+      }(),
+      [&] {
+        core::JointVector6 v;
+        for (int j = 0; j < 6; ++j) v[j] = rig.model.joints()[static_cast<std::size_t>(j)].limits.velocity * rig.config.motion.velocity_scale;
+        return v;
+      }(),
+      rig.config.motion.acceleration_rad_s2);
+  EXPECT_LT(pull.duration(), 0.85 * apart.duration()) << pull.duration() << " s against " << apart.duration() << " s rest-to-rest";
 }
 
 TEST(ArmSkillsTest, ApproachTurnsTheWristWhereTheCameraWouldMeetSomethingBetweenThePreGraspAndTheSkin) {

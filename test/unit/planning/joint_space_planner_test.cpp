@@ -622,6 +622,56 @@ TEST_F(JointSpacePlannerTest, TrapezoidReachesCruiseOnLongMoves) {
   EXPECT_NEAR(s.sample(0.3).velocity[5], 0.6, 1e-12);
 }
 
+TEST_F(JointSpacePlannerTest, AsOneMoveTheArmPassesTheInnerWaypointsAtSpeedOnTheSegmentsChecked) {
+  // IK points along a line: four segments that nearly line up.
+  const std::vector<JointVector6> path{joints(0.0, -1.2, 1.5, -1.8, -1.5, 0.0), joints(0.10, -1.15, 1.45, -1.80, -1.5, 0.01),
+                                       joints(0.21, -1.09, 1.41, -1.81, -1.5, 0.02), joints(0.30, -1.04, 1.36, -1.82, -1.5, 0.02),
+                                       joints(0.42, -0.98, 1.30, -1.82, -1.5, 0.03)};
+  const JointVector6 v(3.0, 3.0, 3.0, 3.2, 3.2, 3.2);
+  const double a = 5.0;
+  const JointTrajectory apart = timeParameterize(path, v, a);
+  const JointTrajectory one = timeAsOneMove(path, v, a);
+  ASSERT_EQ(one.segments.size(), 4U);
+  // Stopping at each point costs each segment's ramps: one ramp up and one down instead.
+  EXPECT_LT(one.duration(), 0.6 * apart.duration()) << one.duration() << " s against " << apart.duration() << " s";
+  EXPECT_LT(one.sample(0.0).velocity.norm(), 1e-12);
+  EXPECT_LT(one.sample(one.duration()).velocity.norm(), 1e-12);
+  EXPECT_TRUE(one.sample(one.duration()).position.isApprox(path.back(), 1e-12));
+  for (std::size_t i = 1; i < one.segments.size(); ++i) {
+    const double at = one.segments[i].start_time_s;
+    EXPECT_TRUE(one.sample(at).position.isApprox(path[i], 1e-9)) << "waypoint " << i;
+    EXPECT_GT(one.sample(at).velocity.norm(), 0.05) << "the arm stops at waypoint " << i;
+  }
+  // Every sample on the straight joint move of its segment, within every joint's limits.
+  for (int k = 0; k <= 2000; ++k) {
+    const double t = one.duration() * k / 2000.0;
+    const JointTrajectorySample q = one.sample(t);
+    const auto seg = std::find_if(one.segments.begin(), one.segments.end(),
+                                  [&](const TrajectorySegment& s) { return t <= s.start_time_s + s.duration_s + 1e-12; });
+    ASSERT_NE(seg, one.segments.end());
+    const JointVector6 along = seg->to - seg->from;
+    const double f = (q.position - seg->from).dot(along) / along.squaredNorm();
+    EXPECT_GE(f, -1e-9);
+    EXPECT_LE(f, 1.0 + 1e-9);
+    EXPECT_LT((q.position - (seg->from + f * along)).norm(), 1e-9) << "off segment at " << t << " s";
+    for (int j = 0; j < 6; ++j) {
+      EXPECT_LE(std::abs(q.velocity[j]), v[j] * (1.0 + 1e-9)) << "joint " << j << " at " << t << " s";
+      EXPECT_LE(std::abs(q.acceleration[j]), a * (1.0 + 1e-9)) << "joint " << j << " at " << t << " s";
+    }
+  }
+  // One segment: the same move either way.
+  const JointTrajectory single = timeAsOneMove({path[0], path[4]}, v, a);
+  EXPECT_NEAR(single.duration(), timeParameterize({path[0], path[4]}, v, a).duration(), 1e-12);
+  // Slowed as a whole: twice the time, the same places.
+  JointTrajectory slow = one;
+  stretchTrajectory(slow, 2.0);
+  EXPECT_NEAR(slow.duration(), 2.0 * one.duration(), 1e-12);
+  for (int k = 0; k <= 20; ++k) {
+    const double t = one.duration() * k / 20.0;
+    EXPECT_TRUE(slow.sample(2.0 * t).position.isApprox(one.sample(t).position, 1e-9)) << t;
+  }
+}
+
 TEST_F(JointSpacePlannerTest, ASampledTrajectoryNeverPassesTheEndsOfItsSegmentsNotEvenByRounding) {
   // A move that ends with wrist_3 at its limit, -2 pi: every sample within the limits, or the
   // controller (the sim) refuses the whole trajectory. From + 1.0 * (to - from) rounds past `to`
