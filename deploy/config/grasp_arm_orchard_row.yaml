@@ -125,10 +125,13 @@ wood_map:
   # voxelized) are no obstacles to its approach: at 0.06 m most contact poses on orchard_row
   # seed 12 were refused ("gripper_link touches the tree"; 1 of 20 picked, 3 at 0.10).
   target_clearance_m: 0.10
-  # Twigs (mapped wood no wider than this where the frames show it, along a line of voxels) this
-  # near the apple approached are no obstacle to its approach: they spring aside, and 7 of the
-  # 11 apples given up with 'no approach pose' on seeds 11-15 at 91fd291 had a link on an 8 mm
-  # twig at the pre-grasp or contact pose. The simulator's fruiting twigs are 8-12 mm, its
-  # scaffold branches 16-44 mm at their base. The pull back and PLACE keep them as obstacles.
-  twig_max_width_m: 0.016
-  twig_clearance_m: 0.25
+  # Twigs told from branches (WoodMap::twig) and left out of the approach's obstacles within
+  # twig_clearance_m of its apple: off here. 7 of the 11 apples given up with 'no approach pose'
+  # on seeds 11-15 at 91fd291 had a link on an 8 mm twig, but on rendered orchard frames
+  # (`coharvest_sim --render-dataset`, 16 frames per seed, voxels against --dump-tree) the test
+  # calls too many branches twigs: at 16 mm (and a 1.2 cm line spread) 48-60 % of the voxels on
+  # 2-4 cm branches on seeds 11, 13 and 14 (leaves leave narrow strips of them in view), and a
+  # seed-13 run with it on lost 5 held apples pressed on branches (0-1 in runs without); at
+  # 12 mm with the 0.6 cm spread now in the code, 5-13 % of those and 38-68 % of the twigs'.
+  twig_max_width_m: 0.0
+  twig_clearance_m: 0.0

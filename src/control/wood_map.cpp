@@ -336,9 +336,11 @@ bool WoodMap::twig(const Eigen::Vector3d& world) const {
   const double s = config_.voxel_size_m;
   // The neighbourhood is 6 cm round, at least two voxels: a surface's centres spread 1.5 cm or
   // more across even at its edge or corner (a half or quarter disc of it), a twig's (within a
-  // voxel of its line) well under the 1.2 cm limit.
+  // voxel of its line) a few millimetres. At 1.2 cm the strips of 2-4 cm branches that leaves
+  // leave in view passed as lines: on rendered orchard frames (seeds 11, 13, 14) half their
+  // voxels were called twigs at a 16 mm width, 5-13 % at 0.6 cm and 12 mm.
   constexpr double kNeighbourhoodM = 0.06;
-  constexpr double kLineSpreadM = 0.012;
+  constexpr double kLineSpreadM = 0.006;
   const int reach = std::max(2, static_cast<int>(std::ceil(kNeighbourhoodM / s - 1e-9)));
   const Eigen::Vector3d index = (world / s).array().floor();
   if (!index.allFinite() || index.cwiseAbs().maxCoeff() >= kIndexLimit - reach - 1) return false;

@@ -127,8 +127,10 @@ class WoodMap {
   /// Whether the voxel holding `world` is a twig's: it and every mapped voxel beside it (26
   /// neighbours) looked at most config().twig_max_width_m wide, and the mapped voxels within
   /// 6 cm (at least two voxels) of it lie along a line (the second principal spread of their
-  /// centres at most 1.2 cm; the trunk's face spreads 1.5 cm or more, at its edges too). A wide branch or the trunk partly
-  /// hidden by leaves shows narrow strips: the width alone would call them twigs.
+  /// centres at most 6 mm; the trunk's face spreads 1.5 cm or more, at its edges too). A wide
+  /// branch or the trunk partly hidden by leaves shows narrow strips: the width alone would
+  /// call them twigs, and even so 5-13 % of the voxels on 2-4 cm branches pass at 12 mm
+  /// (rendered orchard frames against the truth tree).
   [[nodiscard]] bool twig(const Eigen::Vector3d& world) const;
 
   [[nodiscard]] std::size_t size() const { return map_.size(); }

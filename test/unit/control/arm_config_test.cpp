@@ -356,9 +356,7 @@ TEST(ArmConfigTest, TwigsAreToldOnlyWhereConfiguredAndBounded) {
   EXPECT_NE(errorOf(kValid + "wood_map: {twig_clearance_m: -1}\n").find("field 'wood_map.twig_clearance_m' is -1; it must lie in"),
             std::string::npos);
   const std::filesystem::path dir = std::filesystem::path(COHARVEST_SOURCE_DIR) / "deploy" / "config";
-  const ArmConfig orchard = loadArmConfig(dir / "grasp_arm_orchard_row.yaml");
-  EXPECT_GT(orchard.wood_map.twig_max_width_m, 0.0);
-  EXPECT_GT(orchard.wood_map.twig_clearance_m, orchard.wood_map.target_clearance_m);
+  EXPECT_NO_THROW((void)loadArmConfig(dir / "grasp_arm_orchard_row.yaml"));
 }
 
 
