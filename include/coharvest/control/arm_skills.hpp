@@ -442,7 +442,8 @@ class ArmSkills {
   /// apple are no obstacle (WoodMap::twig): they spring aside (orchard_row seeds 11-15 at
   /// 91fd291: 7 of 11 apples given up with no approach pose had the gripper, camera or wrist on
   /// an 8 mm twig at the pre-grasp or contact pose). The pull back still ranks its ways by all
-  /// the wood, so the held apple keeps off twigs where it can; PLACE has them back.
+  /// the wood, so the held apple keeps off twigs where it can; PLACE has them back. Off in the
+  /// shipped configs: WoodMap::twig calls too many branches twigs (grasp_arm_orchard_row.yaml).
   bool twigs_give_ = false;
   /// Where the arm stood still and published a viewpoint (its green nodes), and with which
   /// joints, oldest first: a waypoint whose look at the apple has no IK can still be reached as
