@@ -7,4 +7,4 @@ coharvest_add_executable(coharvest
     planning_commands.cpp
     topic_commands.cpp
   DEPS coharvest::core coharvest::transport coharvest::planning coharvest::reporting CLI11::CLI11 nlohmann_json::nlohmann_json
-    coharvest::perception opencv_imgcodecs opencv_imgproc yaml-cpp)
+    coharvest::perception coharvest::control opencv_imgcodecs opencv_imgproc yaml-cpp)

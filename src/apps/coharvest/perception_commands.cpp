@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "coharvest/control/wood_map.hpp"
 #include "coharvest/core/errors.hpp"
 #include "coharvest/core/resource_paths.hpp"
 #include "coharvest/core/robot_model.hpp"
@@ -452,6 +453,120 @@ int runLocalize(const DetectorOptions& o, const std::string& frame_dir, const st
   return 0;
 }
 
+/// One piece of the true tree's wood: a capsule from a to b (`coharvest_sim --dump-tree`).
+struct TrueWood {
+  Eigen::Vector3d a;
+  Eigen::Vector3d b;
+  double radius = 0.0;
+};
+
+std::vector<TrueWood> readTreeWood(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw core::InputError("cannot open the tree file '" + path.string() + "' (write one with coharvest_sim --dump-tree FILE)");
+  nlohmann::json tree;
+  try {
+    tree = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw core::InputError("tree file '" + path.string() + "' is not JSON: " + e.what());
+  }
+  if (!tree.contains("wood") || !tree["wood"].is_array()) {
+    throw core::InputError("tree file '" + path.string() + "' has no \"wood\" list (coharvest_sim --dump-tree writes one)");
+  }
+  std::vector<TrueWood> wood;
+  for (std::size_t i = 0; i < tree["wood"].size(); ++i) {
+    const nlohmann::json& w = tree["wood"][i];
+    try {
+      const auto point = [&](const char* key) {
+        const std::vector<double> v = w.at(key).get<std::vector<double>>();
+        if (v.size() != 3) throw core::InputError("");
+        return Eigen::Vector3d(v[0], v[1], v[2]);
+      };
+      wood.push_back({point("a"), point("b"), w.at("radius").get<double>()});
+    } catch (const std::exception&) {
+      throw core::InputError("tree file '" + path.string() + "': wood[" + std::to_string(i) +
+                             "] needs a and b (3 numbers each, m) and radius (m)");
+    }
+  }
+  return wood;
+}
+
+int runEvalWoodMap(const std::string& frame_dir, const std::string& tree_file, double voxel_m, double twig_width_m, bool json) {
+  const std::vector<TrueWood> truth = readTreeWood(tree_file);
+  control::WoodMapConfig config;
+  config.voxel_size_m = voxel_m;
+  config.twig_max_width_m = twig_width_m;
+  try {
+    config.validate();
+  } catch (const std::invalid_argument& e) {
+    throw core::InputError(std::string("--voxel-m / --twig-width-m: ") + e.what());
+  }
+  control::WoodMap map(config);
+  const core::RobotModel ur5 = core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"));
+  std::size_t frames = 0;
+  for (const FrameEntry& entry : framesIn(frame_dir, "")) {
+    const perception::RgbdFrame frame = loadFrame(entry, ur5);
+    if (frame.depth.empty()) continue;
+    // The labelled boxes stand for the detector's: the map leaves apples' pixels out.
+    std::vector<perception::PixelBox> apples;
+    if (entry.camera.contains("apples") && entry.camera["apples"].is_array()) {
+      for (const nlohmann::json& a : entry.camera["apples"]) {
+        if (!a.contains("box_px")) continue;
+        const std::vector<double> b = a["box_px"].get<std::vector<double>>();
+        if (b.size() == 4) apples.push_back({b[0], b[1], b[2], b[3]});
+      }
+    }
+    (void)map.insertFrame(frame.bgr, frame.depth, frame.camera.intrinsics(), frame.world_T_camera, apples);
+    ++frames;
+  }
+  // Each voxel by the true wood nearest its centre: how thick that is, or none within 3 cm.
+  constexpr double kNoWoodM = 0.03;
+  struct Row {
+    std::string name;
+    double below_radius_m;
+    std::size_t voxels = 0;
+    std::size_t twigs = 0;
+  };
+  std::vector<Row> rows{{"r <= 6 mm (fruiting twigs)", 0.0061}, {"r 6-10 mm", 0.0101}, {"r 10-20 mm", 0.0201},
+                        {"r > 20 mm (scaffolds, trunk)", 1e9}, {"no wood within 3 cm", -1.0}};
+  for (const Eigen::Vector3d& v : map.map().voxelCentres()) {
+    double gap = std::numeric_limits<double>::infinity();
+    double radius = 0.0;
+    for (const TrueWood& w : truth) {
+      const Eigen::Vector3d ab = w.b - w.a;
+      const double t = ab.squaredNorm() > 0.0 ? std::clamp((v - w.a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+      const double d = (v - (w.a + t * ab)).norm() - w.radius;
+      if (d < gap) {
+        gap = d;
+        radius = w.radius;
+      }
+    }
+    Row& row = gap > kNoWoodM ? rows.back()
+                              : *std::find_if(rows.begin(), rows.end() - 1, [&](const Row& r) { return radius <= r.below_radius_m; });
+    ++row.voxels;
+    row.twigs += map.twig(v) ? 1 : 0;
+  }
+  if (json) {
+    ordered_json out{{"frames", frames}, {"voxels", map.size()}, {"voxel_m", voxel_m}, {"twig_width_m", twig_width_m}};
+    ordered_json list = ordered_json::array();
+    for (const Row& r : rows) list.push_back(ordered_json{{"truth", r.name}, {"voxels", r.voxels}, {"called_twig", r.twigs}});
+    out["by_truth"] = list;
+    std::cout << out.dump() << "\n";
+    return 0;
+  }
+  std::cout << frames << " frame(s), " << map.size() << " voxel(s) of " << 100.0 * voxel_m << " cm";
+  if (twig_width_m > 0.0) std::cout << "; twigs: at most " << 1000.0 * twig_width_m << " mm wide, along a line";
+  std::cout << "\n";
+  for (const Row& r : rows) {
+    std::cout << "  " << std::left << std::setw(30) << r.name << std::right << std::setw(7) << r.voxels << " voxel(s)";
+    if (twig_width_m > 0.0) {
+      std::cout << ", " << r.twigs << " called twig (" << std::fixed << std::setprecision(0)
+                << (r.voxels > 0 ? 100.0 * r.twigs / r.voxels : 0.0) << " %)" << std::defaultfloat;
+    }
+    std::cout << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 void addPerceptionCommands(CLI::App& app, CommandAction& action) {
@@ -494,6 +609,26 @@ void addPerceptionCommands(CLI::App& app, CommandAction& action) {
   eval->add_option("--iou", *iou, "IoU a detection needs to match a label")->capture_default_str();
   addDetectorOptions(*eval, *eval_options);
   eval->footer("Precision, recall and mean IoU count detections scoring >= --conf; mAP uses every score.");
+  auto wood_frames = std::make_shared<std::string>();
+  auto wood_tree = std::make_shared<std::string>();
+  auto wood_voxel = std::make_shared<double>(0.01);
+  auto twig_width = std::make_shared<double>(0.012);
+  auto wood_json = std::make_shared<bool>(false);
+  CLI::App* wood = app.add_subcommand(
+      "eval-wood-map", "the Grasp arm's wood map of a set of RGB-D frames against the true tree: where its voxels lie, which it calls twigs");
+  wood->add_option("--frames", *wood_frames, "frame folder, as localize reads it (coharvest_sim --render-dataset)")->required();
+  wood->add_option("--tree", *wood_tree, "the true tree (coharvest_sim --dump-tree FILE, the same scene and seed)")->required();
+  wood->add_option("--voxel-m", *wood_voxel, "voxel edge, m (grasp_arm_orchard_row.yaml: 0.01)")->capture_default_str();
+  wood->add_option("--twig-width-m", *twig_width, "widest wood a twig may look, m (0: tell no twigs)")->capture_default_str();
+  wood->add_flag("--json", *wood_json, "one JSON object");
+  wood->footer(
+      "Each voxel is counted by the true wood nearest its centre (capsule surface): by that piece's radius, or as none "
+      "within 3 cm (a reading that is no wood). A dataset's labelled boxes stand for the detector's.");
+  wood->callback([&action, wood_frames, wood_tree, wood_voxel, twig_width, wood_json] {
+    action = [wood_frames, wood_tree, wood_voxel, twig_width, wood_json] {
+      return runEvalWoodMap(*wood_frames, *wood_tree, *wood_voxel, *twig_width, *wood_json);
+    };
+  });
   eval->callback([&action, eval_options, images_dir, labels_dir, iou] {
     action = [eval_options, images_dir, labels_dir, iou] {
       return runEvaluate(*eval_options, *images_dir, *labels_dir, *iou);

@@ -3,7 +3,9 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include <gmock/gmock.h>
@@ -138,6 +140,63 @@ TEST_F(PerceptionCli, EvalDetectorScoresAgainstLabels) {
   EXPECT_NEAR(m["map50"].get<double>(), 2.0 / 3.0, 1e-9);
   EXPECT_GT(m["mean_iou"].get<double>(), 0.99);
   EXPECT_GT(m["fps"].get<double>(), 0.0);
+}
+
+TEST_F(PerceptionCli, EvalWoodMapCountsVoxelsByTheTrueWoodAndTellsTheTwig) {
+  // Leaves at 0.8 m, a twig 10 px wide (8 mm at 0.5 m, f 600) and a branch 40 px wide (33 mm);
+  // the true tree holds both as vertical capsules just behind the surfaces seen.
+  cv::Mat bgr(480, 640, CV_8UC3, cv::Scalar(44, 101, 60));
+  cv::Mat depth(480, 640, CV_16UC1, cv::Scalar(800));
+  const auto strip = [&](int first, int width) {
+    bgr.colRange(first, first + width).setTo(cv::Scalar(66, 77, 89));
+    depth.colRange(first, first + width).setTo(cv::Scalar(500));
+  };
+  strip(100, 10);
+  strip(250, 40);
+  const fs::path dataset = dir_ / "wood";
+  fs::create_directories(dataset / "images");
+  fs::create_directories(dataset / "depth");
+  cv::imwrite((dataset / "images" / "000000.png").string(), bgr);
+  cv::imwrite((dataset / "depth" / "000000.png").string(), depth);
+  test_support::writeText(dataset / "cameras.json",
+                          R"({"images": [{"image": "images/000000.png", "depth": "depth/000000.png",
+                               "width": 640, "height": 480, "fx": 600, "fy": 600, "cx": 320, "cy": 240,
+                               "world_T_camera": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}]})");
+  const auto x = [](double u) { return (u - 320.0) / 600.0 * 0.5; };
+  std::ostringstream tree;
+  tree << R"({"wood": [{"a": [)" << x(105) << ", -0.3, 0.504], \"b\": [" << x(105) << R"(, 0.3, 0.504], "radius": 0.004},)"
+       << R"({"a": [)" << x(270) << ", -0.3, 0.517], \"b\": [" << x(270) << R"(, 0.3, 0.517], "radius": 0.017}], "apples": []})";
+  test_support::writeText(dir_ / "tree.json", tree.str());
+  const CliRun r = run("eval-wood-map --frames " + dataset.string() + " --tree " + (dir_ / "tree.json").string() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json out = nlohmann::json::parse(r.output);
+  EXPECT_EQ(out["frames"], 1);
+  std::map<std::string, std::pair<int, int>> by;
+  for (const nlohmann::json& row : out["by_truth"]) by[row["truth"]] = {row["voxels"].get<int>(), row["called_twig"].get<int>()};
+  ASSERT_EQ(by.size(), 5U) << r.output;
+  const std::pair<int, int> twig = by["r <= 6 mm (fruiting twigs)"];
+  const std::pair<int, int> branch = by["r 10-20 mm"];
+  EXPECT_GT(twig.first, 20) << r.output;
+  EXPECT_EQ(twig.second, twig.first) << r.output;
+  EXPECT_GT(branch.first, 60) << r.output;
+  EXPECT_EQ(branch.second, 0) << r.output;
+  EXPECT_EQ(by["no wood within 3 cm"].first, 0) << r.output;
+  EXPECT_EQ(twig.first + branch.first, out["voxels"].get<int>()) << r.output;
+  // Without the twig's capsule its voxels are wood nowhere near the truth.
+  test_support::writeText(dir_ / "branch_only.json",
+                          R"({"wood": [{"a": [)" + std::to_string(x(270)) + ", -0.3, 0.517], \"b\": [" + std::to_string(x(270)) +
+                              R"(, 0.3, 0.517], "radius": 0.017}]})");
+  const CliRun only = run("eval-wood-map --frames " + dataset.string() + " --tree " + (dir_ / "branch_only.json").string() + " --json");
+  ASSERT_EQ(only.exit_code, 0) << only.output;
+  EXPECT_EQ(nlohmann::json::parse(only.output)["by_truth"][4]["voxels"].get<int>(), twig.first) << only.output;
+  // A missing or wrong tree file is named.
+  const CliRun missing = run("eval-wood-map --frames " + dataset.string() + " --tree " + (dir_ / "none.json").string());
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_THAT(missing.output, HasSubstr("none.json' (write one with coharvest_sim --dump-tree FILE)"));
+  test_support::writeText(dir_ / "bad.json", R"({"wood": [{"a": [0, 0], "b": [0, 0, 1], "radius": 0.01}]})");
+  const CliRun bad = run("eval-wood-map --frames " + dataset.string() + " --tree " + (dir_ / "bad.json").string());
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_THAT(bad.output, HasSubstr("wood[0] needs a and b (3 numbers each, m) and radius (m)"));
 }
 
 TEST_F(PerceptionCli, BadModelsAndFramesAreExitCodeOneWithTheirNames) {
