@@ -173,8 +173,9 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
   const bool widths = config_.twig_max_width_m > 0.0;
   std::unordered_map<std::uint64_t, float> widest;  // this frame's, m
   cv::Mat distance;
+  cv::Mat wood;  // 255: wood colour with a depth in range (only when widths are told)
   if (widths) {
-    cv::Mat wood(k.height, k.width, CV_8UC1, cv::Scalar(0));
+    wood = cv::Mat(k.height, k.width, CV_8UC1, cv::Scalar(0));
     for (int v = 0; v < k.height; ++v) {
       const auto* colour = bgr.ptr<std::uint8_t>(v);
       const auto* depth = depth_mm.ptr<std::uint16_t>(v);
@@ -192,19 +193,16 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
     cv::Mat cut = wood.clone();
     for (int v = 0; v < k.height; ++v) {
       const auto* depth = depth_mm.ptr<std::uint16_t>(v);
-      const auto* below = depth_mm.ptr<std::uint16_t>(std::min(v + 1, k.height - 1));
       const auto* w = wood.ptr<std::uint8_t>(v);
-      const auto* w_below = wood.ptr<std::uint8_t>(std::min(v + 1, k.height - 1));
       auto* c = cut.ptr<std::uint8_t>(v);
       for (int u = 0; u < k.width; ++u) {
         if (w[u] == 0) continue;
         const int d = depth[u];
-        const bool right_jump = u + 1 < k.width && w[u + 1] != 0 && std::abs(depth[u + 1] - d) > kSeamMm && depth[u + 1] < d;
-        const bool down_jump = v + 1 < k.height && w_below[u] != 0 && std::abs(below[u] - d) > kSeamMm && below[u] < d;
-        const bool left_jump = u > 0 && w[u - 1] != 0 && std::abs(depth[u - 1] - d) > kSeamMm && depth[u - 1] < d;
-        const bool up_jump = v > 0 && wood.ptr<std::uint8_t>(v - 1)[u] != 0 &&
-                             std::abs(depth_mm.ptr<std::uint16_t>(v - 1)[u] - d) > kSeamMm && depth_mm.ptr<std::uint16_t>(v - 1)[u] < d;
-        if (right_jump || down_jump || left_jump || up_jump) c[u] = 0;
+        const auto nearer_wood = [&](int vv, int uu) {
+          return vv >= 0 && vv < k.height && uu >= 0 && uu < k.width && wood.ptr<std::uint8_t>(vv)[uu] != 0 &&
+                 d - depth_mm.ptr<std::uint16_t>(vv)[uu] > kSeamMm;
+        };
+        if (nearer_wood(v, u + 1) || nearer_wood(v + 1, u) || nearer_wood(v, u - 1) || nearer_wood(v - 1, u)) c[u] = 0;
       }
     }
     cv::distanceTransform(cut, distance, cv::DIST_L2, cv::DIST_MASK_5);
@@ -214,11 +212,14 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
     const auto* colour = bgr.ptr<std::uint8_t>(v);
     const auto* depth = depth_mm.ptr<std::uint16_t>(v);
     for (int u = 0; u < k.width; u += stride) {
-      if (depth[u] == 0) continue;
       const double z = 0.001 * depth[u];
-      if (z < config_.min_depth_m || z > config_.max_depth_m) continue;
-      const std::uint8_t* px = colour + 3 * u;
-      if (!config_.colour.isWood(px[0], px[1], px[2])) continue;
+      if (widths) {
+        if (wood.ptr<std::uint8_t>(v)[u] == 0) continue;
+      } else {
+        if (depth[u] == 0 || z < config_.min_depth_m || z > config_.max_depth_m) continue;
+        const std::uint8_t* px = colour + 3 * u;
+        if (!config_.colour.isWood(px[0], px[1], px[2])) continue;
+      }
       ++out.wood_pixels;
       // Box coordinates put pixel u's centre at u + 0.5 (perception::PixelBox).
       const double x = u + 0.5;

@@ -17,22 +17,36 @@ using testing::FakeFramePerception;
 using testing::deg;
 using testing::kDeg;
 
-/// Every frame shows bark `wall_mm` in front of the camera from image column `first_column`
-/// rightwards (all of it by default: a trunk right before the cup); the rest has no depth.
-class FakeWoodWallDriver : public FakeArmDriver {
+/// A frame as FakeArmDriver has it, with its colour and depth painted anew by `paint`.
+class FakePaintedFrameDriver : public FakeArmDriver {
  public:
-  FakeWoodWallDriver(const core::JointVector6& q0, std::uint16_t wall_mm, int first_column = 0)
-      : FakeArmDriver(q0), wall_mm_(wall_mm), first_column_(first_column) {}
+  using FakeArmDriver::FakeArmDriver;
   std::shared_ptr<const CameraFrame> newestFrame() const override {
     const std::shared_ptr<const CameraFrame> plain = FakeArmDriver::newestFrame();
     if (!plain) return plain;
     auto frame = std::make_shared<CameraFrame>(*plain);
-    const int w = frame->intrinsics.width;
-    const int h = frame->intrinsics.height;
-    frame->bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(66, 77, 89));
-    frame->depth_mm = cv::Mat(h, w, CV_16UC1, cv::Scalar(0));
-    frame->depth_mm.colRange(std::min(first_column_, w), w).setTo(cv::Scalar(wall_mm_));
+    frame->depth_mm = cv::Mat(frame->intrinsics.height, frame->intrinsics.width, CV_16UC1, cv::Scalar(0));
+    paint(*frame);
     return frame;
+  }
+
+ protected:
+  /// `frame.depth_mm` comes all zero (no depth), intrinsics-sized; `bgr` must be set too.
+  virtual void paint(CameraFrame& frame) const = 0;
+};
+
+/// Every frame shows bark `wall_mm` in front of the camera from image column `first_column`
+/// rightwards (all of it by default: a trunk right before the cup); the rest has no depth.
+class FakeWoodWallDriver : public FakePaintedFrameDriver {
+ public:
+  FakeWoodWallDriver(const core::JointVector6& q0, std::uint16_t wall_mm, int first_column = 0)
+      : FakePaintedFrameDriver(q0), wall_mm_(wall_mm), first_column_(first_column) {}
+
+ protected:
+  void paint(CameraFrame& frame) const override {
+    const int w = frame.intrinsics.width;
+    frame.bgr = cv::Mat(frame.intrinsics.height, w, CV_8UC3, cv::Scalar(66, 77, 89));
+    frame.depth_mm.colRange(std::min(first_column_, w), w).setTo(cv::Scalar(wall_mm_));
   }
 
  private:
@@ -176,23 +190,21 @@ TEST(ArmSkillsWoodTest, WhereOnlyAPullBetweenDownAndASideIsClearItGoesFirst) {
 /// Frames taken at `at` show a vertical bark strip (a twig) `width_px` wide round the image's
 /// middle column at `mm`, leaves and no depth elsewhere; frames taken anywhere else show nothing
 /// with depth: the twig stays where the first look put it.
-class FakeTwigDriver : public FakeArmDriver {
+class FakeTwigDriver : public FakePaintedFrameDriver {
  public:
-  FakeTwigDriver(const core::JointVector6& q0, std::uint16_t mm, int width_px) : FakeArmDriver(q0), at_(q0), mm_(mm), width_px_(width_px) {}
-  std::shared_ptr<const CameraFrame> newestFrame() const override {
-    const std::shared_ptr<const CameraFrame> plain = FakeArmDriver::newestFrame();
-    if (!plain) return plain;
-    auto frame = std::make_shared<CameraFrame>(*plain);
-    const int w = frame->intrinsics.width;
-    const int h = frame->intrinsics.height;
-    frame->bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(44, 101, 60));
-    frame->depth_mm = cv::Mat(h, w, CV_16UC1, cv::Scalar(0));
-    if ((frame->joints - at_).cwiseAbs().maxCoeff() < 1e-4) {
+  FakeTwigDriver(const core::JointVector6& q0, std::uint16_t mm, int width_px)
+      : FakePaintedFrameDriver(q0), at_(q0), mm_(mm), width_px_(width_px) {}
+
+ protected:
+  void paint(CameraFrame& frame) const override {
+    const int w = frame.intrinsics.width;
+    const int h = frame.intrinsics.height;
+    frame.bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(44, 101, 60));
+    if ((frame.joints - at_).cwiseAbs().maxCoeff() < 1e-4) {
       const cv::Rect strip(w / 2 - width_px_ / 2, 0, width_px_, h);
-      frame->bgr(strip).setTo(cv::Scalar(66, 77, 89));
-      frame->depth_mm(strip).setTo(cv::Scalar(mm_));
+      frame.bgr(strip).setTo(cv::Scalar(66, 77, 89));
+      frame.depth_mm(strip).setTo(cv::Scalar(mm_));
     }
-    return frame;
   }
 
  private:
