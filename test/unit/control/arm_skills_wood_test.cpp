@@ -67,22 +67,31 @@ ArmConfig graspConfig(bool wood_map) {
   return c;
 }
 
-struct WoodRig {
-  explicit WoodRig(bool wood_map, std::uint16_t wall_mm = 300) : WoodRig(graspConfig(wood_map), wall_mm, 0) {}
-  WoodRig(ArmConfig config_in, std::uint16_t wall_mm, int first_column)
+/// The arm's skills on a driver whose frames `Driver` paints (its constructor takes the start
+/// joints, then `driver_args`).
+template <class Driver>
+struct PaintedRig {
+  template <class... DriverArgs>
+  explicit PaintedRig(ArmConfig config_in, DriverArgs... driver_args)
       : config(std::move(config_in)),
         model(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"))),
-        driver(config.initial_q, wall_mm, first_column),
+        driver(config.initial_q, driver_args...),
         perception(CameraPoseModel(model, config.world_T_base)),
         source(driver, perception),
         skills(driver, source, model, config, core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0}, {}) {}
 
   ArmConfig config;
   core::RobotModel model;
-  FakeWoodWallDriver driver;
+  Driver driver;
   FakeFramePerception perception;
   SynchronousPerception source;
   ArmSkills skills;
+};
+
+struct WoodRig : PaintedRig<FakeWoodWallDriver> {
+  explicit WoodRig(bool wood_map, std::uint16_t wall_mm = 300) : WoodRig(graspConfig(wood_map), wall_mm, 0) {}
+  WoodRig(ArmConfig config_in, std::uint16_t wall_mm, int first_column)
+      : PaintedRig(std::move(config_in), wall_mm, first_column) {}
 };
 
 /// A waypoint 0.3 m ahead of the TCP along the tool axis: through the wall 0.3 m before the camera.
@@ -213,28 +222,16 @@ class FakeTwigDriver : public FakePaintedFrameDriver {
   int width_px_;
 };
 
-struct TwigRig {
-  explicit TwigRig(double twig_clearance_m)
-      : config([&] {
-          ArmConfig c = graspConfig(true);
-          c.wood_map.voxel_m = 0.01;
-          c.wood_map.twig_max_width_m = 0.016;
-          c.wood_map.twig_clearance_m = twig_clearance_m;
-          return c;
-        }()),
-        model(core::RobotModel::fromUrdfFile(core::findDataFile("models/ur5/ur5.urdf"))),
-        // 14 px at 0.24 m: a 5.5 mm twig.
-        driver(config.initial_q, 240, 14),
-        perception(CameraPoseModel(model, config.world_T_base)),
-        source(driver, perception),
-        skills(driver, source, model, config, core::CameraIntrinsics{640, 480, 615.0, 615.0, 320.0, 240.0}, {}) {}
-
-  ArmConfig config;
-  core::RobotModel model;
-  FakeTwigDriver driver;
-  FakeFramePerception perception;
-  SynchronousPerception source;
-  ArmSkills skills;
+/// 14 px at 0.24 m: a 5.5 mm twig before the camera at the start pose.
+struct TwigRig : PaintedRig<FakeTwigDriver> {
+  explicit TwigRig(double twig_clearance_m) : PaintedRig(configFor(twig_clearance_m), std::uint16_t{240}, 14) {}
+  static ArmConfig configFor(double twig_clearance_m) {
+    ArmConfig c = graspConfig(true);
+    c.wood_map.voxel_m = 0.01;
+    c.wood_map.twig_max_width_m = 0.016;
+    c.wood_map.twig_clearance_m = twig_clearance_m;
+    return c;
+  }
 };
 
 TEST(ArmSkillsWoodTest, AnApproachPassesATwigByItsAppleButOtherMovesKeepOffIt) {
