@@ -171,6 +171,11 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
   // that is not wood, or is wood at another depth (a twig in front of the trunk is cut off the
   // trunk's face by its depth, not its colour).
   const bool widths = config_.twig_max_width_m > 0.0;
+  // A sampled reading the map takes: a depth within range, a wood colour.
+  const auto wood_reading = [&](std::uint16_t depth, const std::uint8_t* px) {
+    const double z = 0.001 * depth;
+    return depth != 0 && z >= config_.min_depth_m && z <= config_.max_depth_m && config_.colour.isWood(px[0], px[1], px[2]);
+  };
   std::unordered_map<std::uint64_t, float> widest;  // this frame's, m
   cv::Mat distance;
   cv::Mat wood;  // 255: wood colour with a depth in range (only when widths are told)
@@ -181,10 +186,7 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
       const auto* depth = depth_mm.ptr<std::uint16_t>(v);
       auto* out_row = wood.ptr<std::uint8_t>(v);
       for (int u = 0; u < k.width; ++u) {
-        const double z = 0.001 * depth[u];
-        if (depth[u] == 0 || z < config_.min_depth_m || z > config_.max_depth_m) continue;
-        const std::uint8_t* px = colour + 3 * u;
-        if (config_.colour.isWood(px[0], px[1], px[2])) out_row[u] = 255;
+        if (wood_reading(depth[u], colour + 3 * u)) out_row[u] = 255;
       }
     }
     // A seam where the depth jumps more than a thick branch is deep: the nearer side keeps its
@@ -213,13 +215,8 @@ WoodInsertion WoodMap::insertFrame(const cv::Mat& bgr, const cv::Mat& depth_mm, 
     const auto* depth = depth_mm.ptr<std::uint16_t>(v);
     for (int u = 0; u < k.width; u += stride) {
       const double z = 0.001 * depth[u];
-      if (widths) {
-        if (wood.ptr<std::uint8_t>(v)[u] == 0) continue;
-      } else {
-        if (depth[u] == 0 || z < config_.min_depth_m || z > config_.max_depth_m) continue;
-        const std::uint8_t* px = colour + 3 * u;
-        if (!config_.colour.isWood(px[0], px[1], px[2])) continue;
-      }
+      // Told already for every pixel where widths are.
+      if (widths ? wood.ptr<std::uint8_t>(v)[u] == 0 : !wood_reading(depth[u], colour + 3 * u)) continue;
       ++out.wood_pixels;
       // Box coordinates put pixel u's centre at u + 0.5 (perception::PixelBox).
       const double x = u + 0.5;

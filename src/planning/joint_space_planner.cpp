@@ -5,6 +5,7 @@
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include <fcl/geometry/octree/octree.h>
@@ -731,6 +732,13 @@ Trapezoid trapezoidAt(double T, double ta, double local) {
   }
   return out;
 }
+/// A rest-to-rest move's duration T and ramp time ta at most `v` progress per second and `a`
+/// per second squared: a trapezoid, or a triangle when the cruise is never reached.
+std::pair<double, double> restToRest(double v, double a) {
+  if (v * v / a <= 1.0) return {1.0 / v + v / a, v / a};
+  const double ta = std::sqrt(1.0 / a);
+  return {2.0 * ta, ta};
+}
 /// When that move's progress reaches `s` (in [0, 1]).
 double trapezoidTimeOf(double T, double ta, double s) {
   const double accel = 1.0 / (ta * (T - ta));
@@ -761,7 +769,8 @@ JointTrajectorySample JointTrajectory::sample(double t) const {
     out.position = seg.to;
     return out;
   }
-  const Trapezoid profile = trapezoidAt(T, ta, t - (grouped ? seg.group_start_time_s : seg.start_time_s));
+  // A group begins with the trajectory.
+  const Trapezoid profile = trapezoidAt(T, ta, grouped ? t : t - seg.start_time_s);
   double s = profile.s;
   double sd = profile.sd;
   double sdd = profile.sdd;
@@ -811,13 +820,7 @@ JointTrajectory timeParameterize(const std::vector<core::JointVector6>& path, co
     seg.from = path[i];
     seg.to = path[i + 1];
     seg.start_time_s = time;
-    if (v * v / a <= 1.0) {
-      seg.accel_time_s = v / a;
-      seg.duration_s = 1.0 / v + v / a;
-    } else {  // triangular: the velocity limit is never reached
-      seg.accel_time_s = std::sqrt(1.0 / a);
-      seg.duration_s = 2.0 * seg.accel_time_s;
-    }
+    std::tie(seg.duration_s, seg.accel_time_s) = restToRest(v, a);
     time += seg.duration_s;
     trajectory.segments.push_back(seg);
   }
@@ -843,15 +846,7 @@ JointTrajectory timeAsOneMove(const std::vector<core::JointVector6>& path, const
   const double v = 1.0 / total_s;  // progress per second at the cruise
   double a = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < cruise_s.size(); ++i) a = std::min(a, cruise_s[i] / total_s * acceleration_limit / largest_rad[i]);
-  double T = 0.0;
-  double ta = 0.0;
-  if (v * v / a <= 1.0) {
-    ta = v / a;
-    T = 1.0 / v + v / a;
-  } else {
-    ta = std::sqrt(1.0 / a);
-    T = 2.0 * ta;
-  }
+  const auto [T, ta] = restToRest(v, a);
   JointTrajectory one;
   double sigma = 0.0;
   for (std::size_t i = 0; i < apart.segments.size(); ++i) {
@@ -859,7 +854,6 @@ JointTrajectory timeAsOneMove(const std::vector<core::JointVector6>& path, const
     seg.sigma_from = sigma;
     seg.sigma_to = i + 1 == apart.segments.size() ? 1.0 : sigma + cruise_s[i] / total_s;
     sigma = seg.sigma_to;
-    seg.group_start_time_s = 0.0;
     seg.group_duration_s = T;
     seg.group_accel_time_s = ta;
     seg.start_time_s = trapezoidTimeOf(T, ta, seg.sigma_from);
@@ -876,7 +870,6 @@ void stretchTrajectory(JointTrajectory& trajectory, double factor) {
     segment.start_time_s *= factor;
     segment.duration_s *= factor;
     segment.accel_time_s *= factor;
-    segment.group_start_time_s *= factor;
     segment.group_duration_s *= factor;
     segment.group_accel_time_s *= factor;
   }

@@ -199,8 +199,8 @@ struct TrajectorySegment {
   double accel_time_s = 0.0;  ///< time spent accelerating (and, symmetrically, braking)
   /// Segments timed as one move (timeAsOneMove) share one trapezoid over their joint progress
   /// sigma in [0, 1], of which this segment covers [sigma_from, sigma_to]; the arm passes its
-  /// ends without stopping. group_duration_s = 0: the segment is its own rest-to-rest move.
-  double group_start_time_s = 0.0;
+  /// ends without stopping; the group starts with the trajectory. group_duration_s = 0: the
+  /// segment is its own rest-to-rest move.
   double group_duration_s = 0.0;
   double group_accel_time_s = 0.0;
   double sigma_from = 0.0;
