@@ -1928,7 +1928,10 @@ SkillOutcome ArmSkills::sealOnTheApple(const ArmTask& task) {
     // goes first, and an In-Image path may end beside the apple). The servo's re-aims from there
     // are millimetres, on the line's side.
     if (iteration == 0) {
-      pre_grasp_target_ = planning::ObstacleSphere{centre, radius, "the apple approached at " + fmt(centre)};
+      // No smaller than a large apple: a partly hidden last look measures it small (hil
+      // kill_coordinator and kill_grasp_arm: B 5.6 cm across against ~8 cm, knocked off at
+      // 140 N by gripper_link on this move). The pre-grasp pose lies 8 cm beyond the skin.
+      pre_grasp_target_ = planning::ObstacleSphere{centre, std::max(radius, kUnknownAppleRadiusM), "the apple approached at " + fmt(centre)};
       ++neighbour_revision_;
     }
     for (int pass = whole_first ? 0 : 1; pass < 2; ++pass) {
